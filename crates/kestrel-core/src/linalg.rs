@@ -1,0 +1,412 @@
+//! Small dense kernels the numerical forms need, on fixed-size nalgebra matrices.
+//!
+//! - [`udu`]: the `U D U^T` factorisation (unit upper-triangular `U`, diagonal `D`) of a
+//!   symmetric positive semi-definite matrix, and [`udu_reconstruct`]. Bierman (1977),
+//!   *Factorization Methods for Discrete Sequential Estimation*, §III.
+//! - [`mwgs`]: Thornton's modified weighted Gram-Schmidt re-factorisation
+//!   `W D_w W^T = U D U^T`, with `W = [A B]` given as two `N x N` blocks. Thornton (1976),
+//!   *Triangular covariance factorizations for Kalman filtering*, NASA TM-33-798; Grewal &
+//!   Andrews, *Kalman Filtering: Theory and Practice*, §6.6.
+//! - [`householder_lower`]: an orthogonal (Householder) triangularisation `[A B] Θ = [S 0]`
+//!   giving a lower-triangular `S` with `S S^T = A A^T + B B^T`: the array time update of the
+//!   square-root covariance filter. Golub & Van Loan, *Matrix Computations*, §5.1; Verhaegen &
+//!   Van Dooren (1986), IEEE TAC 31(10).
+//! - symmetric helpers: asymmetry, minimum eigenvalue, PSD check, reciprocal condition.
+
+use nalgebra::{SMatrix, SVector};
+use num_traits::Float;
+
+use crate::error::CoreError;
+use crate::scalar::{Scalar, c, eps, to_f64};
+
+/// Relative asymmetry `||A - A^T||_F / ||A||_F` (0 for the zero matrix).
+pub fn asymmetry<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
+    let norm = a.norm();
+    if norm == T::zero() {
+        return T::zero();
+    }
+    (a - a.transpose()).norm() / norm
+}
+
+/// Eigenvalues of the symmetric part `(A + A^T)/2`, ascending, by the cyclic Jacobi method.
+///
+/// Jacobi rotations are applied until the off-diagonal Frobenius norm falls below
+/// `ε ||A||_F`; each sweep is backward stable and the method attains high relative accuracy
+/// (Demmel & Veselić 1992). Golub & Van Loan §8.5. Used instead of nalgebra's
+/// `symmetric_eigenvalues`, which needs typenum bounds on const-generic sizes.
+pub fn symmetric_eigenvalues<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> SVector<T, N> {
+    let half = c::<T>(0.5);
+    let mut m = (a + a.transpose()) * half;
+    let scale = m.norm();
+    let tol = eps::<T>() * scale;
+    for _sweep in 0..64 {
+        let mut off = T::zero();
+        for i in 0..N {
+            for j in i + 1..N {
+                off += m[(i, j)] * m[(i, j)];
+            }
+        }
+        if Float::sqrt(off + off) <= tol || scale == T::zero() {
+            break;
+        }
+        for p in 0..N {
+            for q in p + 1..N {
+                let apq = m[(p, q)];
+                if apq == T::zero() {
+                    continue;
+                }
+                // Rotation angle: θ = (a_qq - a_pp) / (2 a_pq), t = sign(θ) / (|θ| + sqrt(θ²+1)).
+                let theta = (m[(q, q)] - m[(p, p)]) / (apq + apq);
+                let t = {
+                    let at = Float::abs(theta);
+                    let r = T::one() / (at + Float::sqrt(at * at + T::one()));
+                    if theta < T::zero() { -r } else { r }
+                };
+                let cs = T::one() / Float::sqrt(t * t + T::one());
+                let sn = t * cs;
+                for k in 0..N {
+                    let mkp = m[(k, p)];
+                    let mkq = m[(k, q)];
+                    m[(k, p)] = cs * mkp - sn * mkq;
+                    m[(k, q)] = sn * mkp + cs * mkq;
+                }
+                for k in 0..N {
+                    let mpk = m[(p, k)];
+                    let mqk = m[(q, k)];
+                    m[(p, k)] = cs * mpk - sn * mqk;
+                    m[(q, k)] = sn * mpk + cs * mqk;
+                }
+            }
+        }
+    }
+    let mut ev = SVector::<T, N>::from_fn(|i, _| m[(i, i)]);
+    ev.as_mut_slice()
+        .sort_by(|x, y| x.partial_cmp(y).unwrap_or(std::cmp::Ordering::Equal));
+    ev
+}
+
+/// Smallest eigenvalue of the symmetric part of `A`.
+pub fn min_eigenvalue<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
+    if N == 0 {
+        return T::zero();
+    }
+    symmetric_eigenvalues(a)[0]
+}
+
+/// Reciprocal 2-norm condition number `λ_min / λ_max` of a symmetric PSD matrix (0 if singular
+/// or indefinite).
+pub fn rcond_symmetric<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
+    if N == 0 {
+        return T::one();
+    }
+    let ev = symmetric_eigenvalues(a);
+    let (lo, hi) = (ev[0], ev[N - 1]);
+    if hi <= T::zero() || lo <= T::zero() {
+        T::zero()
+    } else {
+        lo / hi
+    }
+}
+
+/// Checks that `A` is finite, symmetric to rounding and positive semi-definite.
+///
+/// Tolerances: asymmetry up to `16 N ε` (what a product `Φ P Φ^T` of this size can leave), and a
+/// minimum eigenvalue down to `-N ε ||A||_F` (the backward error of the symmetric eigensolver).
+pub fn check_psd<T: Scalar, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    what: &'static str,
+) -> Result<(), CoreError> {
+    if !a.iter().all(|v| v.is_finite()) {
+        return Err(CoreError::NonFinite { what });
+    }
+    let n = c::<T>(N.max(1) as f64);
+    let asym = asymmetry(a);
+    if asym > c::<T>(16.0) * n * eps::<T>() {
+        return Err(CoreError::NotSymmetric {
+            what,
+            asymmetry: to_f64(asym),
+        });
+    }
+    let lmin = min_eigenvalue(a);
+    if lmin < -(n * eps::<T>() * a.norm()) {
+        return Err(CoreError::NotPositiveSemiDefinite {
+            what,
+            min_eigenvalue: to_f64(lmin),
+        });
+    }
+    Ok(())
+}
+
+/// `U D U^T` factors of a symmetric PSD matrix.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Udu<T: Scalar, const N: usize> {
+    /// Unit upper-triangular factor.
+    pub u: SMatrix<T, N, N>,
+    /// Diagonal factor, `D_j >= 0`.
+    pub d: SVector<T, N>,
+}
+
+/// Factorises a symmetric PSD matrix as `P = U D U^T` (Bierman 1977, Appendix III.A).
+///
+/// Working from the last column back:
+/// `D_j = P_jj - Σ_{k>j} D_k U_jk²`, `U_ij = (P_ij - Σ_{k>j} D_k U_ik U_jk) / D_j` for `i < j`.
+///
+/// A pivot within rounding of zero, `|D_j| <= N ε max_i P_ii`, is a rank decision: it is set to
+/// zero and column `j` of `U` to the unit vector (the factor of a PSD matrix with a null
+/// direction). A pivot below `-N ε max_i P_ii` means `P` is indefinite:
+/// [`CoreError::NegativePivot`]. Only the upper triangle of `P` is read.
+pub fn udu<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>) -> Result<Udu<T, N>, CoreError> {
+    if !p.iter().all(|v| v.is_finite()) {
+        return Err(CoreError::NonFinite { what: "matrix to factorise" });
+    }
+    let mut u = SMatrix::<T, N, N>::identity();
+    let mut d = SVector::<T, N>::zeros();
+    let max_diag = (0..N).map(|i| Float::abs(p[(i, i)])).fold(T::zero(), Float::max);
+    let tol = c::<T>(N.max(1) as f64) * eps::<T>() * max_diag;
+    for j in (0..N).rev() {
+        let mut dj = p[(j, j)];
+        for k in j + 1..N {
+            dj -= d[k] * u[(j, k)] * u[(j, k)];
+        }
+        if dj < -tol {
+            return Err(CoreError::NegativePivot {
+                index: j,
+                value: to_f64(dj),
+            });
+        }
+        if dj <= tol {
+            d[j] = T::zero();
+            continue;
+        }
+        d[j] = dj;
+        for i in (0..j).rev() {
+            let mut s = p[(i, j)];
+            for k in j + 1..N {
+                s -= d[k] * u[(i, k)] * u[(j, k)];
+            }
+            u[(i, j)] = s / dj;
+        }
+    }
+    Ok(Udu { u, d })
+}
+
+/// Reconstructs `U D U^T`.
+pub fn udu_reconstruct<T: Scalar, const N: usize>(
+    u: &SMatrix<T, N, N>,
+    d: &SVector<T, N>,
+) -> SMatrix<T, N, N> {
+    let mut ud = *u;
+    for j in 0..N {
+        for i in 0..N {
+            ud[(i, j)] *= d[j];
+        }
+    }
+    ud * u.transpose()
+}
+
+/// Modified weighted Gram-Schmidt (Thornton 1976): given `W = [A B]` (`N x 2N`, as two blocks)
+/// and weights `D_w = diag(da, db)`, returns unit upper-triangular `U` and diagonal `D` with
+/// `U D U^T = A diag(da) A^T + B diag(db) B^T`.
+///
+/// For `j = N-1, …, 0`: `D_j = ||w_j||²_{D_w}`; for `i < j`: `U_ij = <w_i, w_j>_{D_w} / D_j`,
+/// `w_i ← w_i - U_ij w_j`. A zero `D_j` (the row is weighted-orthogonal to nothing) leaves
+/// column `j` of `U` as the unit vector. The weights must be `>= 0` (the caller's factors).
+pub fn mwgs<T: Scalar, const N: usize>(
+    mut a: SMatrix<T, N, N>,
+    da: &SVector<T, N>,
+    mut b: SMatrix<T, N, N>,
+    db: &SVector<T, N>,
+) -> Udu<T, N> {
+    let mut u = SMatrix::<T, N, N>::identity();
+    let mut d = SVector::<T, N>::zeros();
+    for j in (0..N).rev() {
+        let mut dj = T::zero();
+        for k in 0..N {
+            dj += a[(j, k)] * a[(j, k)] * da[k] + b[(j, k)] * b[(j, k)] * db[k];
+        }
+        d[j] = dj;
+        if dj <= T::zero() {
+            continue;
+        }
+        for i in 0..j {
+            let mut s = T::zero();
+            for k in 0..N {
+                s += a[(i, k)] * da[k] * a[(j, k)] + b[(i, k)] * db[k] * b[(j, k)];
+            }
+            let uij = s / dj;
+            u[(i, j)] = uij;
+            for k in 0..N {
+                let aj = a[(j, k)];
+                let bj = b[(j, k)];
+                a[(i, k)] -= uij * aj;
+                b[(i, k)] -= uij * bj;
+            }
+        }
+    }
+    Udu { u, d }
+}
+
+/// Householder triangularisation from the right: returns lower-triangular `S` with non-negative
+/// diagonal such that `[A B] Θ = [S 0]` for an orthogonal `Θ`, hence `S S^T = A A^T + B B^T`.
+///
+/// Row `i` is reduced with one reflector acting on the active columns (columns `i..N` of `A`
+/// and all of `B`); rows above `i` are zero there already. Golub & Van Loan §5.1.
+pub fn householder_lower<T: Scalar, const N: usize>(
+    mut a: SMatrix<T, N, N>,
+    mut b: SMatrix<T, N, N>,
+) -> SMatrix<T, N, N> {
+    for i in 0..N {
+        // Norm of the active part of row i.
+        let mut sigma = T::zero();
+        for k in i..N {
+            sigma += a[(i, k)] * a[(i, k)];
+        }
+        for k in 0..N {
+            sigma += b[(i, k)] * b[(i, k)];
+        }
+        let norm = Float::sqrt(sigma);
+        if norm == T::zero() {
+            continue;
+        }
+        let x0 = a[(i, i)];
+        // alpha = -sign(x0) * norm avoids cancellation in v0 = x0 - alpha.
+        let alpha = if x0 >= T::zero() { -norm } else { norm };
+        let v0 = x0 - alpha;
+        // v = (v0, a[i, i+1..], b[i, ..]); reflector H = I - 2 v v^T / (v^T v),
+        // v^T v = sigma - x0² + v0² = -2 alpha v0 (exact identity used for stability).
+        let vtv = -(alpha + alpha) * v0;
+        if vtv == T::zero() {
+            continue;
+        }
+        let two_over = (T::one() + T::one()) / vtv;
+        // Row i itself becomes (alpha, 0, ..., 0): written after the other rows are reflected.
+        for r in i + 1..N {
+            let mut dot = a[(r, i)] * v0;
+            for k in i + 1..N {
+                dot += a[(r, k)] * a[(i, k)];
+            }
+            for k in 0..N {
+                dot += b[(r, k)] * b[(i, k)];
+            }
+            let f = dot * two_over;
+            a[(r, i)] -= f * v0;
+            for k in i + 1..N {
+                let vi = a[(i, k)];
+                a[(r, k)] -= f * vi;
+            }
+            for k in 0..N {
+                let vi = b[(i, k)];
+                b[(r, k)] -= f * vi;
+            }
+        }
+        a[(i, i)] = alpha;
+        for k in i + 1..N {
+            a[(i, k)] = T::zero();
+        }
+        for k in 0..N {
+            b[(i, k)] = T::zero();
+        }
+        if alpha < T::zero() {
+            // Flip the sign of column i (rows i..N): a diagonal ±1 factor of Θ.
+            for r in i..N {
+                a[(r, i)] = -a[(r, i)];
+            }
+        }
+    }
+    // Zero the strict upper triangle exactly (it is zero up to the writes above).
+    a.lower_triangle()
+}
+
+/// A lower-triangular or UDU-based square root `L` with `L L^T = P` for a symmetric PSD `P`
+/// (`L = U sqrt(D)`, upper-triangular; valid for singular `P`, unlike Cholesky).
+pub fn psd_sqrt<T: Scalar, const N: usize>(
+    p: &SMatrix<T, N, N>,
+) -> Result<SMatrix<T, N, N>, CoreError> {
+    let f = udu(p)?;
+    let mut l = f.u;
+    for j in 0..N {
+        let s = Float::sqrt(f.d[j]);
+        for i in 0..N {
+            l[(i, j)] *= s;
+        }
+    }
+    Ok(l)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+    use nalgebra::{Matrix3, Vector3};
+
+    fn spd() -> Matrix3<f64> {
+        let a = Matrix3::new(2.0, 1.0, 0.5, 0.3, 3.0, -1.0, 0.1, 0.2, 1.5);
+        a * a.transpose()
+    }
+
+    #[test]
+    fn udu_reconstructs_and_is_unit_upper() {
+        let p = spd();
+        let f = udu(&p).unwrap();
+        // Reconstruction error of a backward-stable factorisation: a few ε ||P||.
+        let tol = 8.0 * 3.0 * f64::EPSILON * p.norm();
+        assert!((udu_reconstruct(&f.u, &f.d) - p).norm() < tol);
+        for i in 0..3 {
+            assert_relative_eq!(f.u[(i, i)], 1.0);
+            for j in 0..i {
+                assert_eq!(f.u[(i, j)].to_bits(), 0u64);
+            }
+        }
+    }
+
+    #[test]
+    fn jacobi_eigenvalues_of_known_matrix() {
+        // [[2,1],[1,2]] ⊕ [5]: eigenvalues 1, 3, 5.
+        let a = Matrix3::new(2.0, 1.0, 0.0, 1.0, 2.0, 0.0, 0.0, 0.0, 5.0);
+        let ev = symmetric_eigenvalues(&a);
+        for (got, want) in ev.iter().zip([1.0, 3.0, 5.0]) {
+            assert!((got - want).abs() < 8.0 * f64::EPSILON * 5.0);
+        }
+    }
+
+    #[test]
+    fn udu_rejects_indefinite() {
+        let p = Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        assert!(matches!(udu(&p), Err(CoreError::NegativePivot { .. })));
+    }
+
+    #[test]
+    fn udu_of_singular_psd() {
+        let v = Vector3::new(1.0, 2.0, 3.0);
+        let p = v * v.transpose();
+        let f = udu(&p).unwrap();
+        assert!((udu_reconstruct(&f.u, &f.d) - p).norm() < 64.0 * f64::EPSILON * p.norm());
+    }
+
+    #[test]
+    fn mwgs_matches_weighted_product() {
+        let a = Matrix3::new(1.0, 0.2, 0.0, 0.5, 1.0, 0.3, 0.0, 0.1, 2.0);
+        let b = Matrix3::new(0.1, 0.0, 0.0, 0.0, 0.2, 0.0, 0.3, 0.0, 0.1);
+        let da = Vector3::new(2.0, 1.0, 0.5);
+        let db = Vector3::new(1.0, 0.0, 3.0);
+        let expect = a * Matrix3::from_diagonal(&da) * a.transpose()
+            + b * Matrix3::from_diagonal(&db) * b.transpose();
+        let f = mwgs(a, &da, b, &db);
+        assert!((udu_reconstruct(&f.u, &f.d) - expect).norm() < 64.0 * f64::EPSILON * expect.norm());
+    }
+
+    #[test]
+    fn householder_lower_is_a_square_root() {
+        let a = Matrix3::new(1.0, 0.2, 0.0, 0.5, 1.0, 0.3, -0.7, 0.1, 2.0);
+        let b = Matrix3::new(0.1, 0.0, 0.4, 0.0, 0.2, 0.0, 0.3, 0.0, 0.1);
+        let s: Matrix3<f64> = householder_lower(a, b);
+        let expect = a * a.transpose() + b * b.transpose();
+        assert!((s * s.transpose() - expect).norm() < 64.0 * f64::EPSILON * expect.norm());
+        for i in 0..3 {
+            assert!(s[(i, i)] >= 0.0);
+            for j in i + 1..3 {
+                assert_eq!(s[(i, j)].to_bits(), 0u64);
+            }
+        }
+    }
+}

@@ -1,0 +1,131 @@
+//! Model traits: what a system *is*, independent of the numerical form that carries its
+//! covariance.
+//!
+//! A continuous-time linear(ised) system model
+//!
+//! ```text
+//!   dx/dt = F(op) x + G(op) w,        E[w(t) w(s)^T] = Q_c δ(t - s)
+//! ```
+//!
+//! and a measurement model
+//!
+//! ```text
+//!   z = h(x; op) + v ≈ ẑ(x̂; op) + H(op) (x - x̂) + v,   E[v v^T] = R(op)
+//! ```
+//!
+//! `op` is the operating point the linearisation depends on (for the vertical channel, the INS
+//! height: it appears in `H` of the conventional filter and in `F` of the proposed filter).
+//! Models for linear time-invariant systems use `Op = ()`.
+//!
+//! A new aiding sensor is one `impl MeasurementModel` with `h` and `r`; the predicted measurement
+//! defaults to `H x̂` and the residual to `z - ẑ`, and a nonlinear sensor overrides either.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::CoreError;
+use crate::scalar::Scalar;
+
+/// Spectral density of the continuous white noise `w`: diagonal where the physics allows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpectralDensity<T: Scalar, const W: usize> {
+    /// Independent noise inputs with the given spectral densities (units²/Hz each).
+    Diagonal(SVector<T, W>),
+    /// A full symmetric positive semi-definite spectral density matrix.
+    Full(SMatrix<T, W, W>),
+}
+
+impl<T: Scalar, const W: usize> SpectralDensity<T, W> {
+    /// The density as a dense `W x W` matrix.
+    pub fn to_matrix(&self) -> SMatrix<T, W, W> {
+        match self {
+            SpectralDensity::Diagonal(d) => SMatrix::from_diagonal(d),
+            SpectralDensity::Full(m) => *m,
+        }
+    }
+
+    /// Checks finiteness, symmetry and positive semi-definiteness.
+    ///
+    /// The PSD check allows a negative eigenvalue down to `-W ε ||Q||_F`, the backward error of
+    /// the symmetric eigensolver; anything more negative is a real indefiniteness.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        match self {
+            SpectralDensity::Diagonal(d) => {
+                if !d.iter().all(|v| v.is_finite()) {
+                    return Err(CoreError::NonFinite { what: "Q_c" });
+                }
+                if let Some(v) = d.iter().copied().find(|v| *v < T::zero()) {
+                    return Err(CoreError::NotPositiveSemiDefinite {
+                        what: "Q_c",
+                        min_eigenvalue: crate::scalar::to_f64(v),
+                    });
+                }
+                Ok(())
+            }
+            SpectralDensity::Full(m) => crate::linalg::check_psd(m, "Q_c"),
+        }
+    }
+}
+
+/// A continuous-time linear(ised) system model `dx/dt = F(op) x + G(op) w`, `E[w w^T] = Q_c`.
+///
+/// `N` is the state dimension, `W` the number of white-noise inputs.
+pub trait ContinuousModel<T: Scalar, const N: usize, const W: usize> {
+    /// The operating point the linearisation depends on (`()` for LTI models).
+    type Op: ?Sized;
+
+    /// System matrix `F(op)`.
+    fn f(&self, op: &Self::Op) -> SMatrix<T, N, N>;
+
+    /// Noise input matrix `G(op)`.
+    fn g(&self, op: &Self::Op) -> SMatrix<T, N, W>;
+
+    /// Spectral density `Q_c` of the white noise `w`.
+    fn qc(&self, op: &Self::Op) -> SpectralDensity<T, W>;
+}
+
+/// A measurement model `z = h(x; op) + v`, linearised as `H(op)`, `E[v v^T] = R(op)`.
+///
+/// `N` is the state dimension, `M` the measurement dimension.
+pub trait MeasurementModel<T: Scalar, const N: usize, const M: usize> {
+    /// The operating point the linearisation depends on (`()` for linear sensors).
+    type Op: ?Sized;
+
+    /// Measurement (Jacobian) matrix `H(op)`.
+    fn h(&self, op: &Self::Op) -> SMatrix<T, M, N>;
+
+    /// Measurement noise covariance `R(op)` (symmetric positive definite).
+    fn r(&self, op: &Self::Op) -> SMatrix<T, M, M>;
+
+    /// Predicted measurement `ẑ` at the estimate `x̂`; defaults to the linear `H x̂`.
+    fn predict(&self, x: &SVector<T, N>, op: &Self::Op) -> SVector<T, M> {
+        self.h(op) * x
+    }
+
+    /// Residual `z - ẑ`; override for angles or other non-Euclidean measurements.
+    fn residual(&self, z: &SVector<T, M>, predicted: &SVector<T, M>) -> SVector<T, M> {
+        z - predicted
+    }
+}
+
+/// A discrete-time linear step `x_{k+1} = Φ x_k + w_k`, `E[w_k w_k^T] = Q_d`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiscreteStep<T: Scalar, const N: usize> {
+    /// State transition matrix `Φ`.
+    pub phi: SMatrix<T, N, N>,
+    /// Discrete process noise covariance `Q_d` (symmetric PSD).
+    pub qd: SMatrix<T, N, N>,
+}
+
+impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
+    /// Builds a step from `Φ` and `Q_d`, checking finiteness (the forms check nothing else
+    /// about `Q_d` than what their factorisation requires).
+    pub fn new(phi: SMatrix<T, N, N>, qd: SMatrix<T, N, N>) -> Result<Self, CoreError> {
+        if !phi.iter().all(|v| v.is_finite()) {
+            return Err(CoreError::NonFinite { what: "Phi" });
+        }
+        if !qd.iter().all(|v| v.is_finite()) {
+            return Err(CoreError::NonFinite { what: "Q_d" });
+        }
+        Ok(Self { phi, qd })
+    }
+}
