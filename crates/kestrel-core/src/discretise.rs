@@ -133,7 +133,9 @@ impl<T: Scalar> Discretiser<T> for VanLoan {
         // project out here (on the *input* noise, never on a filter's covariance).
         let qd = (qd_raw + qd_raw.transpose()) * c::<T>(0.5);
         if !phi.iter().chain(qd.iter()).all(|v| v.is_finite()) {
-            return Err(CoreError::NonFinite { what: "exp(M dt) (overflow)" });
+            return Err(CoreError::NonFinite {
+                what: "exp(M dt) (overflow)",
+            });
         }
         // Rounding estimate: scaling and squaring is backward stable to about ε per squaring,
         // the forward relative error grows like ε (2N) (1 + ||M dt||_F) (Higham 2005, §3).
@@ -196,10 +198,18 @@ impl<T: Scalar> Discretiser<T> for Taylor {
         }
         let next_qd = (fdt * x + x * fdt.transpose()) / c::<T>((p + 1) as f64);
         let r = fdt.norm() / c::<T>((p + 2) as f64);
-        let tail = if r < T::one() { T::one() / (T::one() - r) } else { c::<T>(f64::INFINITY) };
+        let tail = if r < T::one() {
+            T::one() / (T::one() - r)
+        } else {
+            c::<T>(f64::INFINITY)
+        };
         let rel = |omitted: T, kept: T| {
             if kept == T::zero() {
-                if omitted == T::zero() { T::zero() } else { c::<T>(f64::INFINITY) }
+                if omitted == T::zero() {
+                    T::zero()
+                } else {
+                    c::<T>(f64::INFINITY)
+                }
             } else {
                 Float::max(omitted * tail / kept, eps::<T>())
             }
@@ -255,12 +265,24 @@ mod tests {
         let f = Matrix2::new(0.0, 1.0, 0.0, 0.0);
         let g = Vector2::new(0.0, 1.0);
         let q = SpectralDensity::Diagonal(Vector1::new(1.0));
-        assert!(matches!(VanLoan.discretise(&f, &g, &q, 0.0), Err(CoreError::NonPositiveStep { .. })));
-        assert!(matches!(VanLoan.discretise(&f, &g, &q, f64::NAN), Err(CoreError::NonPositiveStep { .. })));
+        assert!(matches!(
+            VanLoan.discretise(&f, &g, &q, 0.0),
+            Err(CoreError::NonPositiveStep { .. })
+        ));
+        assert!(matches!(
+            VanLoan.discretise(&f, &g, &q, f64::NAN),
+            Err(CoreError::NonPositiveStep { .. })
+        ));
         let bad = SpectralDensity::Diagonal(Vector1::new(-1.0));
-        assert!(matches!(FirstOrder.discretise(&f, &g, &bad, 0.1), Err(CoreError::NotPositiveSemiDefinite { .. })));
+        assert!(matches!(
+            FirstOrder.discretise(&f, &g, &bad, 0.1),
+            Err(CoreError::NotPositiveSemiDefinite { .. })
+        ));
         let f_nan = Matrix2::new(f64::NAN, 1.0, 0.0, 0.0);
-        assert!(matches!(Taylor::new(3).unwrap().discretise(&f_nan, &g, &q, 0.1), Err(CoreError::NonFinite { .. })));
+        assert!(matches!(
+            Taylor::new(3).unwrap().discretise(&f_nan, &g, &q, 0.1),
+            Err(CoreError::NonFinite { .. })
+        ));
         assert!(Taylor::new(0).is_err());
     }
 
@@ -271,7 +293,10 @@ mod tests {
         let q = SpectralDensity::Diagonal(Vector1::new(2.0));
         let exact = VanLoan.discretise(&f, &g, &q, 0.2).unwrap();
         for order in 1..6 {
-            let d = Taylor::new(order).unwrap().discretise(&f, &g, &q, 0.2).unwrap();
+            let d = Taylor::new(order)
+                .unwrap()
+                .discretise(&f, &g, &q, 0.2)
+                .unwrap();
             let true_phi = (d.step.phi - exact.step.phi).norm() / exact.step.phi.norm();
             // The first omitted term dominates the remainder: the estimate is within a factor
             // of a few of the truth (not a bound on the exact value, an order of magnitude).

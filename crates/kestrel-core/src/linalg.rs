@@ -157,11 +157,15 @@ pub struct Udu<T: Scalar, const N: usize> {
 /// [`CoreError::NegativePivot`]. Only the upper triangle of `P` is read.
 pub fn udu<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>) -> Result<Udu<T, N>, CoreError> {
     if !p.iter().all(|v| v.is_finite()) {
-        return Err(CoreError::NonFinite { what: "matrix to factorise" });
+        return Err(CoreError::NonFinite {
+            what: "matrix to factorise",
+        });
     }
     let mut u = SMatrix::<T, N, N>::identity();
     let mut d = SVector::<T, N>::zeros();
-    let max_diag = (0..N).map(|i| Float::abs(p[(i, i)])).fold(T::zero(), Float::max);
+    let max_diag = (0..N)
+        .map(|i| Float::abs(p[(i, i)]))
+        .fold(T::zero(), Float::max);
     let tol = c::<T>(N.max(1) as f64) * eps::<T>() * max_diag;
     for j in (0..N).rev() {
         let mut dj = p[(j, j)];
@@ -392,7 +396,9 @@ mod tests {
         let expect = a * Matrix3::from_diagonal(&da) * a.transpose()
             + b * Matrix3::from_diagonal(&db) * b.transpose();
         let f = mwgs(a, &da, b, &db);
-        assert!((udu_reconstruct(&f.u, &f.d) - expect).norm() < 64.0 * f64::EPSILON * expect.norm());
+        assert!(
+            (udu_reconstruct(&f.u, &f.d) - expect).norm() < 64.0 * f64::EPSILON * expect.norm()
+        );
     }
 
     #[test]

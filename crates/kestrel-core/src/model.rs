@@ -129,3 +129,48 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
         Ok(Self { phi, qd })
     }
 }
+
+/// A linear time-invariant continuous model given by its matrices (`Op = ()`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LtiModel<T: Scalar, const N: usize, const W: usize> {
+    /// System matrix `F`.
+    pub f: SMatrix<T, N, N>,
+    /// Noise input matrix `G`.
+    pub g: SMatrix<T, N, W>,
+    /// Spectral density `Q_c`.
+    pub qc: SpectralDensity<T, W>,
+}
+
+impl<T: Scalar, const N: usize, const W: usize> ContinuousModel<T, N, W> for LtiModel<T, N, W> {
+    type Op = ();
+    fn f(&self, _: &()) -> SMatrix<T, N, N> {
+        self.f
+    }
+    fn g(&self, _: &()) -> SMatrix<T, N, W> {
+        self.g
+    }
+    fn qc(&self, _: &()) -> SpectralDensity<T, W> {
+        self.qc
+    }
+}
+
+/// A linear sensor `z = H x + v`, `E[v v^T] = R`, given by its matrices (`Op = ()`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearSensor<T: Scalar, const N: usize, const M: usize> {
+    /// Measurement matrix `H`.
+    pub h: SMatrix<T, M, N>,
+    /// Noise covariance `R`.
+    pub r: SMatrix<T, M, M>,
+}
+
+impl<T: Scalar, const N: usize, const M: usize> MeasurementModel<T, N, M>
+    for LinearSensor<T, N, M>
+{
+    type Op = ();
+    fn h(&self, _: &()) -> SMatrix<T, M, N> {
+        self.h
+    }
+    fn r(&self, _: &()) -> SMatrix<T, M, M> {
+        self.r
+    }
+}

@@ -38,7 +38,10 @@ fn positive(name: &'static str, v: f64) -> Result<f64, CoreError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(CoreError::InvalidParameter { name, reason: "must be finite and > 0" })
+        Err(CoreError::InvalidParameter {
+            name,
+            reason: "must be finite and > 0",
+        })
     }
 }
 
@@ -46,7 +49,10 @@ fn non_negative(name: &'static str, v: f64) -> Result<f64, CoreError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(CoreError::InvalidParameter { name, reason: "must be finite and >= 0" })
+        Err(CoreError::InvalidParameter {
+            name,
+            reason: "must be finite and >= 0",
+        })
     }
 }
 
@@ -60,13 +66,19 @@ pub struct GaussMarkov {
 impl GaussMarkov {
     /// From the correlation time `τ` and the driving-noise spectral density `q`.
     pub fn new(tau: f64, q: f64) -> Result<Self, CoreError> {
-        Ok(Self { tau: positive("tau", tau)?, q: non_negative("q", q)? })
+        Ok(Self {
+            tau: positive("tau", tau)?,
+            q: non_negative("q", q)?,
+        })
     }
     /// From `τ` and the steady-state standard deviation `σ` (`q = 2σ²/τ`).
     pub fn from_steady_state(tau: f64, sigma: f64) -> Result<Self, CoreError> {
         let tau = positive("tau", tau)?;
         let sigma = non_negative("sigma", sigma)?;
-        Ok(Self { tau, q: 2.0 * sigma * sigma / tau })
+        Ok(Self {
+            tau,
+            q: 2.0 * sigma * sigma / tau,
+        })
     }
     /// Correlation time `τ`.
     pub fn tau(&self) -> f64 {
@@ -103,7 +115,9 @@ pub struct RandomWalk {
 impl RandomWalk {
     /// From the spectral density `q` (units²/s).
     pub fn new(q: f64) -> Result<Self, CoreError> {
-        Ok(Self { q: non_negative("q", q)? })
+        Ok(Self {
+            q: non_negative("q", q)?,
+        })
     }
 }
 
@@ -131,7 +145,9 @@ pub struct RandomConstant {
 impl RandomConstant {
     /// From the standard deviation of the initial draw.
     pub fn new(sigma: f64) -> Result<Self, CoreError> {
-        Ok(Self { sigma: non_negative("sigma", sigma)? })
+        Ok(Self {
+            sigma: non_negative("sigma", sigma)?,
+        })
     }
     /// Standard deviation of the initial draw.
     pub fn sigma(&self) -> f64 {

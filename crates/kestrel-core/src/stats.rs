@@ -89,10 +89,16 @@ pub fn chi_square_cdf(k: f64, x: f64) -> f64 {
 /// Chi-square quantile: the `x` with `F(x; k) = p`, for `0 < p < 1`, `k > 0`.
 pub fn chi_square_quantile(k: f64, p: f64) -> Result<f64, CoreError> {
     if !(k.is_finite() && k > 0.0) {
-        return Err(CoreError::InvalidParameter { name: "degrees of freedom", reason: "must be finite and > 0" });
+        return Err(CoreError::InvalidParameter {
+            name: "degrees of freedom",
+            reason: "must be finite and > 0",
+        });
     }
     if !(p > 0.0 && p < 1.0) {
-        return Err(CoreError::InvalidParameter { name: "probability", reason: "must lie in (0, 1)" });
+        return Err(CoreError::InvalidParameter {
+            name: "probability",
+            reason: "must lie in (0, 1)",
+        });
     }
     // Bracket [lo, hi] with F(lo) <= p <= F(hi), then bisect; 200 halvings of a bracket of
     // width below 1e4 k reach the f64 resolution.

@@ -1,0 +1,54 @@
+//! Typed errors of the numerical forms.
+
+use kestrel_core::CoreError;
+
+/// Errors from predict, update or reset. On any error the filter is unchanged.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FilterError {
+    /// A core kernel failed (factorising `Q_d`, `R` or the prior).
+    #[error(transparent)]
+    Core(#[from] CoreError),
+    /// An input or a result contained NaN or infinity.
+    #[error("{what} is not finite")]
+    NonFinite {
+        /// Which quantity.
+        what: &'static str,
+    },
+    /// The innovation covariance `S = H P H^T + R` is numerically singular:
+    /// its reciprocal condition number is at or below `M ε`.
+    #[error("innovation covariance is numerically singular (rcond {rcond:e} <= {threshold:e})")]
+    SingularInnovation {
+        /// `λ_min(S) / λ_max(S)`.
+        rcond: f64,
+        /// The threshold `M ε`.
+        threshold: f64,
+    },
+    /// The innovation covariance is indefinite beyond rounding.
+    #[error(
+        "innovation covariance is not positive definite (minimum eigenvalue {min_eigenvalue:e})"
+    )]
+    NotPositiveDefiniteInnovation {
+        /// `λ_min(S)`.
+        min_eigenvalue: f64,
+    },
+    /// The measurement noise covariance `R` is not symmetric positive definite.
+    #[error("measurement noise covariance R is not positive definite")]
+    NotPositiveDefiniteR,
+    /// A UD diagonal element became negative or non-finite.
+    #[error("UD diagonal D[{index}] = {value:e} is not a non-negative finite number")]
+    NonPositiveUdDiagonal {
+        /// Index of the offending element.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A state index passed to `reset` is out of range.
+    #[error("state index {index} is out of range for a {dimension}-state filter")]
+    StateIndexOutOfRange {
+        /// The index.
+        index: usize,
+        /// The state dimension.
+        dimension: usize,
+    },
+}

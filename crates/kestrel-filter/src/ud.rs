@@ -1,0 +1,208 @@
+//! The UD form: `P = U D U^T` with unit upper-triangular `U` and diagonal `D >= 0`, never
+//! re-forming `P` in predict or update.
+//!
+//! Time update (Thornton 1976): with `Q_d = U_q D_q U_q^T`,
+//! `P⁻ = [Φ U, U_q] diag(D, D_q) [Φ U, U_q]^T`, re-factorised by modified weighted
+//! Gram-Schmidt ([`kestrel_core::linalg::mwgs`]). A diagonal `Q_d` is used as is (`U_q = I`).
+//!
+//! Scalar measurement update (Bierman 1977, §V.3), for `z = h^T x + v`, `E[v²] = r`:
+//!
+//! ```text
+//! f = U^T h,  v_j = D_j f_j,  α_0 = r
+//! for j = 1..N:  α_j = α_{j-1} + v_j f_j
+//!                D_j ← D_j α_{j-1} / α_j,   b_j ← v_j,   p_j = -f_j / α_{j-1}
+//!                for i < j:  U_ij ← U_ij + b_i p_j,   b_i ← b_i + U_ij(old) v_j
+//! K = b / α_N
+//! ```
+//!
+//! Vector measurements are processed sequentially after whitening `R`. Cost per scalar:
+//! `O(N²)`; per time update `O(N³)`. References: Bierman, *Factorization Methods for Discrete
+//! Sequential Estimation* (1977); Thornton, NASA TM-33-798 (1976); Grewal & Andrews §6.5–6.6.
+
+use kestrel_core::linalg::{Udu, min_eigenvalue, mwgs, udu, udu_reconstruct};
+use kestrel_core::scalar::to_f64;
+use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::FilterError;
+use crate::innovation::{Gate, UpdateOutcome};
+use crate::traits::{
+    FormKind, Health, KalmanFilter, passes, reset_states, sequential, sequential_innovation,
+    validate_prior,
+};
+
+/// A Kalman filter in Bierman-Thornton UD form.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UdFilter<T: Scalar, const N: usize> {
+    x: SVector<T, N>,
+    u: SMatrix<T, N, N>,
+    d: SVector<T, N>,
+    last_rcond: Option<T>,
+}
+
+impl<T: Scalar, const N: usize> UdFilter<T, N> {
+    /// A filter with prior `(x, P)`; `P` is factorised once here.
+    pub fn new(x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<Self, FilterError> {
+        validate_prior(&x, &p)?;
+        let Udu { u, d } = udu(&p)?;
+        Ok(Self {
+            x,
+            u,
+            d,
+            last_rcond: None,
+        })
+    }
+
+    /// The unit upper-triangular factor `U`.
+    pub fn u(&self) -> &SMatrix<T, N, N> {
+        &self.u
+    }
+
+    /// The diagonal factor `D`.
+    pub fn d(&self) -> &SVector<T, N> {
+        &self.d
+    }
+}
+
+fn check_d<T: Scalar, const N: usize>(d: &SVector<T, N>) -> Result<(), FilterError> {
+    match d.iter().position(|v| !(v.is_finite() && *v >= T::zero())) {
+        Some(index) => Err(FilterError::NonPositiveUdDiagonal {
+            index,
+            value: to_f64(d[index]),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Bierman's scalar update on copies of `U`, `D`; returns the gain.
+fn bierman<T: Scalar, const N: usize>(
+    u: &mut SMatrix<T, N, N>,
+    d: &mut SVector<T, N>,
+    h: &SVector<T, N>,
+    r: T,
+) -> Result<(SVector<T, N>, T), FilterError> {
+    let f = u.transpose() * h;
+    let v = d.component_mul(&f);
+    let mut b = SVector::<T, N>::zeros();
+    let mut alpha = r;
+    for j in 0..N {
+        let alpha_prev = alpha;
+        alpha = alpha_prev + v[j] * f[j];
+        if !(alpha > T::zero() && alpha.is_finite()) {
+            return Err(FilterError::NotPositiveDefiniteInnovation {
+                min_eigenvalue: to_f64(alpha),
+            });
+        }
+        d[j] = d[j] * alpha_prev / alpha;
+        b[j] = v[j];
+        let pj = -f[j] / alpha_prev;
+        for i in 0..j {
+            let uij = u[(i, j)];
+            u[(i, j)] = uij + b[i] * pj;
+            b[i] += uij * v[j];
+        }
+    }
+    Ok((b / alpha, alpha))
+}
+
+impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
+    fn form(&self) -> FormKind {
+        FormKind::Ud
+    }
+
+    fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
+        let x = step.phi * self.x;
+        let diagonal_q = (0..N).all(|i| (0..N).all(|j| i == j || step.qd[(i, j)] == T::zero()));
+        let (uq, dq) = if diagonal_q {
+            (
+                SMatrix::<T, N, N>::identity(),
+                SVector::<T, N>::from_fn(|i, _| step.qd[(i, i)]),
+            )
+        } else {
+            let f = udu(&step.qd)?;
+            (f.u, f.d)
+        };
+        check_d(&dq).map_err(|_| {
+            FilterError::Core(kestrel_core::CoreError::NotPositiveSemiDefinite {
+                what: "Q_d",
+                min_eigenvalue: dq
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, |m, v| m.min(to_f64(v))),
+            })
+        })?;
+        let Udu { u, d } = mwgs(step.phi * self.u, &self.d, uq, &dq);
+        if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite {
+                what: "predicted state or U",
+            });
+        }
+        check_d(&d)?;
+        self.x = x;
+        self.u = u;
+        self.d = d;
+        Ok(())
+    }
+
+    fn update<Mm, const M: usize>(
+        &mut self,
+        model: &Mm,
+        op: &Mm::Op,
+        z: &SVector<T, M>,
+        gate: Option<Gate<T>>,
+    ) -> Result<UpdateOutcome<T, N, M>, FilterError>
+    where
+        Mm: MeasurementModel<T, N, M> + ?Sized,
+    {
+        let h = model.h(op);
+        let r = model.r(op);
+        let residual = model.residual(z, &model.predict(&self.x, op));
+        // P H^T = U D (U^T H^T), from the factors.
+        let f = self.u.transpose() * h.transpose();
+        let mut df = f;
+        for j in 0..N {
+            for k in 0..M {
+                df[(j, k)] *= self.d[j];
+            }
+        }
+        let pht = self.u * df;
+        let (mut x, mut u, mut d) = (self.x, self.u, self.d);
+        let seq = sequential(&mut x, &h, &r, &residual, |hi, ri| {
+            bierman(&mut u, &mut d, hi, ri)
+        })?;
+        let inn = sequential_innovation(residual, &h, &r, &pht, seq);
+        if !passes(gate, inn.nis) {
+            return Ok(UpdateOutcome::Rejected(inn));
+        }
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite { what: "updated U" });
+        }
+        check_d(&d)?;
+        self.x = x;
+        self.u = u;
+        self.d = d;
+        self.last_rcond = Some(inn.rcond);
+        Ok(UpdateOutcome::Accepted(inn))
+    }
+
+    fn state(&self) -> &SVector<T, N> {
+        &self.x
+    }
+
+    fn covariance(&self) -> SMatrix<T, N, N> {
+        udu_reconstruct(&self.u, &self.d)
+    }
+
+    fn reset(&mut self, states: &[usize]) -> Result<SVector<T, N>, FilterError> {
+        reset_states(&mut self.x, states)
+    }
+
+    fn health(&self) -> Health<T> {
+        Health {
+            min_eigenvalue: min_eigenvalue(&self.covariance()),
+            min_ud_diagonal: Some(self.d.min()),
+            asymmetry: T::zero(),
+            innovation_rcond: self.last_rcond,
+        }
+    }
+}

@@ -1,0 +1,16 @@
+//! # kestrel-testkit
+//!
+//! Reference models with known answers and proptest strategies, shared by the integration
+//! tests, the benchmarks and the examples (one place, no copies).
+//!
+//! - [`reference`]: scalar random walk (closed-form steady-state Riccati), constant velocity
+//!   (closed-form `Φ`, `Q_d`), the Brown & Hwang oscillator (published `Q_d`), a system with a
+//!   known unobservable direction, the Grewal & Andrews ill-conditioned update, and the 5-state
+//!   benchmark model.
+//! - [`strategies`]: proptest strategies for SPD matrices with condition numbers up to 1e10,
+//!   stable and unstable transition matrices, measurement rows.
+//! - [`forms`]: build every numerical form from one prior, for conformance runs.
+
+pub mod forms;
+pub mod reference;
+pub mod strategies;

@@ -1,0 +1,290 @@
+//! Reference models that carry their own analytic answers.
+
+use kestrel_core::{LinearSensor, LtiModel, Scalar, SpectralDensity, scalar::c};
+use nalgebra::{Matrix1, Matrix1x2, Matrix2, Matrix3, SMatrix, SVector, Vector1, Vector2};
+use num_traits::Float;
+
+/// Scalar random walk `ẋ = w`, `E[w w] = q`, observed directly with noise variance `r` every
+/// `dt`: the discrete Riccati equation has the closed-form steady state
+/// `P⁻ = (Q + sqrt(Q² + 4 Q r)) / 2`, `Q = q dt`, and `P⁺ = P⁻ r / (P⁻ + r)`.
+#[derive(Debug, Clone, Copy)]
+pub struct RandomWalk {
+    /// Spectral density.
+    pub q: f64,
+    /// Measurement noise variance.
+    pub r: f64,
+    /// Step.
+    pub dt: f64,
+}
+
+impl RandomWalk {
+    /// The continuous model.
+    pub fn model<T: Scalar>(&self) -> LtiModel<T, 1, 1> {
+        LtiModel {
+            f: Matrix1::zeros(),
+            g: Matrix1::identity(),
+            qc: SpectralDensity::Diagonal(Vector1::new(c(self.q))),
+        }
+    }
+    /// The sensor.
+    pub fn sensor<T: Scalar>(&self) -> LinearSensor<T, 1, 1> {
+        LinearSensor {
+            h: Matrix1::identity(),
+            r: Matrix1::new(c(self.r)),
+        }
+    }
+    /// Closed-form steady-state `(P⁻, P⁺)`.
+    pub fn steady_state(&self) -> (f64, f64) {
+        let qq = self.q * self.dt;
+        let pm = 0.5 * (qq + (qq * qq + 4.0 * qq * self.r).sqrt());
+        (pm, pm * self.r / (pm + self.r))
+    }
+}
+
+/// Constant velocity `[p, v]`, `ṗ = v`, `v̇ = w`, `E[w w] = q`, position observed:
+/// `Φ = [[1, dt], [0, 1]]`, `Q_d = q [[dt³/3, dt²/2], [dt²/2, dt]]`.
+#[derive(Debug, Clone, Copy)]
+pub struct ConstantVelocity {
+    /// Spectral density of the acceleration noise.
+    pub q: f64,
+    /// Position measurement variance.
+    pub r: f64,
+}
+
+impl ConstantVelocity {
+    /// The continuous model.
+    pub fn model<T: Scalar>(&self) -> LtiModel<T, 2, 1> {
+        LtiModel {
+            f: Matrix2::new(T::zero(), T::one(), T::zero(), T::zero()),
+            g: Vector2::new(T::zero(), T::one()),
+            qc: SpectralDensity::Diagonal(Vector1::new(c(self.q))),
+        }
+    }
+    /// The position sensor.
+    pub fn sensor<T: Scalar>(&self) -> LinearSensor<T, 2, 1> {
+        LinearSensor {
+            h: Matrix1x2::new(T::one(), T::zero()),
+            r: Matrix1::new(c(self.r)),
+        }
+    }
+    /// Closed-form `(Φ, Q_d)`.
+    pub fn closed_form(&self, dt: f64) -> (Matrix2<f64>, Matrix2<f64>) {
+        let q = self.q;
+        (
+            Matrix2::new(1.0, dt, 0.0, 1.0),
+            Matrix2::new(
+                q * dt.powi(3) / 3.0,
+                q * dt * dt / 2.0,
+                q * dt * dt / 2.0,
+                q * dt,
+            ),
+        )
+    }
+}
+
+/// The Brown & Hwang oscillator: `F = [[0,1],[-1,0]]`, `G = [0;2]`, unit white noise,
+/// `Δt = 0.1`. Published: `Q_d = [[0.0013306692, 0.0199334222], [0.0199334222, 0.3986693308]]`
+/// (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, Example 3.9).
+pub struct BrownHwang;
+
+impl BrownHwang {
+    /// Step of the published example.
+    pub const DT: f64 = 0.1;
+    /// The model.
+    pub fn model<T: Scalar>() -> LtiModel<T, 2, 1> {
+        LtiModel {
+            f: Matrix2::new(T::zero(), T::one(), -T::one(), T::zero()),
+            g: Vector2::new(T::zero(), c(2.0)),
+            qc: SpectralDensity::Diagonal(Vector1::new(T::one())),
+        }
+    }
+    /// The published `Q_d` (10 decimals).
+    pub fn published_qd() -> Matrix2<f64> {
+        Matrix2::new(0.0013306692, 0.0199334222, 0.0199334222, 0.3986693308)
+    }
+    /// Closed-form `Q_d`: with `Φ(s) G = 2 (sin s, cos s)^T`,
+    /// `Q_d = 4 ∫ [[sin², sin cos], [sin cos, cos²]] = [[2Δt - sin 2Δt, 2 sin²Δt], [2 sin²Δt, 2Δt + sin 2Δt]]`.
+    pub fn exact_qd() -> Matrix2<f64> {
+        let t = Self::DT;
+        let s2 = (2.0 * t).sin();
+        let q12 = 2.0 * t.sin().powi(2);
+        Matrix2::new(2.0 * t - s2, q12, q12, 2.0 * t + s2)
+    }
+    /// Closed-form `Φ = [[cos Δt, sin Δt], [-sin Δt, cos Δt]]`.
+    pub fn phi() -> Matrix2<f64> {
+        let (s, co) = Self::DT.sin_cos();
+        Matrix2::new(co, s, -s, co)
+    }
+}
+
+/// Constant velocity plus two sensor biases `[p, v, b1, b2]`, observed as `z = p + b1 + b2`:
+/// the direction `(0, 0, 1, -1)/√2` (the bias difference) is unobservable. With equal prior
+/// variances of `b1`, `b2` and no noise on them, its variance stays at the prior forever.
+pub struct UnobservableBiases;
+
+impl UnobservableBiases {
+    /// The model: CV with random-constant biases.
+    pub fn model<T: Scalar>(q: f64) -> LtiModel<T, 4, 1> {
+        let mut f = SMatrix::<T, 4, 4>::zeros();
+        f[(0, 1)] = T::one();
+        let mut g = SMatrix::<T, 4, 1>::zeros();
+        g[(1, 0)] = T::one();
+        LtiModel {
+            f,
+            g,
+            qc: SpectralDensity::Diagonal(Vector1::new(c(q))),
+        }
+    }
+    /// The summed sensor.
+    pub fn sensor<T: Scalar>(r: f64) -> LinearSensor<T, 4, 1> {
+        LinearSensor {
+            h: SMatrix::<T, 1, 4>::from_row_slice(&[T::one(), T::zero(), T::one(), T::one()]),
+            r: Matrix1::new(c(r)),
+        }
+    }
+    /// The unobservable unit direction.
+    pub fn unobservable_direction<T: Scalar>() -> SVector<T, 4> {
+        let s = c::<T>(std::f64::consts::FRAC_1_SQRT_2);
+        SVector::<T, 4>::new(T::zero(), T::zero(), s, -s)
+    }
+}
+
+/// Grewal & Andrews' ill-conditioned measurement update (*Kalman Filtering: Theory and
+/// Practice Using MATLAB*, §6.2): `P0 = I3`, `H = [[1,1,1],[1,1,1+δ]]`, `R = δ² I2`.
+pub struct GrewalAndrews;
+
+impl GrewalAndrews {
+    /// `(P0, H, R)` for a given `δ`.
+    pub fn problem<T: Scalar>(delta: f64) -> (Matrix3<T>, LinearSensor<T, 3, 2>) {
+        let d: T = c(delta);
+        let h = SMatrix::<T, 2, 3>::from_row_slice(&[
+            T::one(),
+            T::one(),
+            T::one(),
+            T::one(),
+            T::one(),
+            T::one() + d,
+        ]);
+        (
+            Matrix3::identity(),
+            LinearSensor {
+                h,
+                r: Matrix2::identity() * (d * d),
+            },
+        )
+    }
+
+    /// The exact posterior `(P0^{-1} + H^T R^{-1} H)^{-1}` in closed form.
+    ///
+    /// With `u = (1,1,1)`, `e3 = (0,0,1)`: `H^T R^{-1} H = (2 u u^T + δ(u e3^T + e3 u^T) +
+    /// δ² e3 e3^T) / δ²`. Rather than invert that ill-conditioned sum, the posterior is written
+    /// in the orthonormal basis `a = u/√3`, `b = (e3 - a/√3)/‖·‖`, `c ⊥ a, b`, where the
+    /// information matrix is block diagonal; the 2x2 block is inverted analytically.
+    pub fn exact_posterior(delta: f64) -> Matrix3<f64> {
+        let d = delta;
+        let s3 = 3.0f64.sqrt();
+        let a = nalgebra::Vector3::new(1.0, 1.0, 1.0) / s3;
+        let e3 = nalgebra::Vector3::new(0.0, 0.0, 1.0);
+        let bvec = e3 - a / s3;
+        let b = bvec / bvec.norm();
+        let cvec = a.cross(&b);
+        // Coordinates: u = √3 a; e3 = a/√3 + √(2/3) b.
+        let (ua, ub) = (s3, 0.0);
+        let (ea, eb) = (1.0 / s3, (2.0f64 / 3.0).sqrt());
+        // Rows of H in the (a, b) basis: h1 = u, h2 = u + δ e3.
+        let h1 = [ua, ub];
+        let h2 = [ua + d * ea, ub + d * eb];
+        // Information block: I + (h1 h1^T + h2 h2^T) / δ²; its entries are O(1/δ²) but the
+        // determinant is computed from the factored form det = (1 + |h1|²/δ²)(1 + |h2|²/δ²)
+        // - (h1·h2)²/δ⁴ = 1 + (|h1|² + |h2|²)/δ² + |h1 × h2|²/δ⁴, with h1 × h2 = ua·d·eb.
+        let n1 = h1[0] * h1[0] + h1[1] * h1[1];
+        let n2 = h2[0] * h2[0] + h2[1] * h2[1];
+        let cross = h1[0] * h2[1] - h1[1] * h2[0];
+        let d2 = d * d;
+        let det = 1.0 + (n1 + n2) / d2 + (cross * cross) / (d2 * d2);
+        let i11 = 1.0 + (h1[0] * h1[0] + h2[0] * h2[0]) / d2;
+        let i12 = (h1[0] * h1[1] + h2[0] * h2[1]) / d2;
+        let i22 = 1.0 + (h1[1] * h1[1] + h2[1] * h2[1]) / d2;
+        let (paa, pab, pbb) = (i22 / det, -i12 / det, i11 / det);
+        paa * a * a.transpose()
+            + pab * (a * b.transpose() + b * a.transpose())
+            + pbb * b * b.transpose()
+            + cvec * cvec.transpose()
+    }
+
+    /// The `δ → 0` limit of the posterior.
+    pub fn limit() -> Matrix3<f64> {
+        Matrix3::new(5.0, -3.0, -2.0, -3.0, 5.0, -2.0, -2.0, -2.0, 4.0) / 8.0
+    }
+}
+
+/// The 5-state benchmark model: `Φ = I + Δt A`, `Δt = 0.01`,
+/// `A = [[-0.6,1,0,0.6,600], [-0.12,0,-1,0.12,120], [0.008,0,0,-0.008,-8], [0,0,0,-0.01,0],
+/// [0,0,0,0,0]]`, `Q = diag(1e-4,1e-4,1e-6,1e-6,0)`, `H = [1 0 0 0 0]`, `R = 225`.
+/// (The structure of the proposed vertical-channel filter at `h = 1000 m`.)
+pub struct Bench5;
+
+impl Bench5 {
+    /// `(Φ, Q_d)`.
+    pub fn step<T: Scalar>() -> (SMatrix<T, 5, 5>, SMatrix<T, 5, 5>) {
+        #[rustfmt::skip]
+        let a = SMatrix::<f64, 5, 5>::from_row_slice(&[
+            -0.6, 1.0, 0.0, 0.6, 600.0,
+            -0.12, 0.0, -1.0, 0.12, 120.0,
+            0.008, 0.0, 0.0, -0.008, -8.0,
+            0.0, 0.0, 0.0, -0.01, 0.0,
+            0.0, 0.0, 0.0, 0.0, 0.0,
+        ]);
+        let phi = SMatrix::<f64, 5, 5>::identity() + a * 0.01;
+        let q = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::<f64, 5>::from_row_slice(&[
+            1e-4, 1e-4, 1e-6, 1e-6, 0.0,
+        ]));
+        (phi.map(c), q.map(c))
+    }
+    /// The sensor.
+    pub fn sensor<T: Scalar>() -> LinearSensor<T, 5, 1> {
+        let mut h = SMatrix::<T, 1, 5>::zeros();
+        h[(0, 0)] = T::one();
+        LinearSensor {
+            h,
+            r: Matrix1::new(c(225.0)),
+        }
+    }
+    /// A prior: `diag(625, 1, 0.25, 100, 1e-4)`.
+    pub fn prior<T: Scalar>() -> (SVector<T, 5>, SMatrix<T, 5, 5>) {
+        let d = SVector::<f64, 5>::from_row_slice(&[625.0, 1.0, 0.25, 100.0, 1e-4]);
+        (SVector::zeros(), SMatrix::from_diagonal(&d).map(c))
+    }
+    /// A deterministic measurement sequence (a slow sinusoid), identical for every library.
+    pub fn measurement(k: usize) -> f64 {
+        10.0 * (0.01 * k as f64).sin() + 3.0 * (1.7 * k as f64).cos()
+    }
+}
+
+/// The smallest and largest of `x`, as `f64`.
+pub fn min_max<T: Scalar>(x: impl IntoIterator<Item = T>) -> (f64, f64) {
+    x.into_iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            let v = kestrel_core::scalar::to_f64(v);
+            (lo.min(v), hi.max(v))
+        })
+}
+
+/// `||A - B||_F / ||B||_F` in `f64`.
+pub fn rel_frobenius<T: Scalar, const R: usize, const C: usize>(
+    a: &SMatrix<T, R, C>,
+    b: &SMatrix<f64, R, C>,
+) -> f64 {
+    let a = a.map(kestrel_core::scalar::to_f64);
+    let nb = b.norm();
+    if nb == 0.0 {
+        a.norm()
+    } else {
+        (a - b).norm() / nb
+    }
+}
+
+/// Float helper re-exported for tests that need `Float` methods on a generic `T`.
+pub fn fabs<T: Scalar>(x: T) -> T {
+    Float::abs(x)
+}

@@ -1,0 +1,218 @@
+//! Discretisers against closed forms, each other and numerical quadrature.
+
+use kestrel::core::linalg::{udu, udu_reconstruct};
+use kestrel::core::{ContinuousModel, Discretiser, FirstOrder, SpectralDensity, Taylor, VanLoan};
+use kestrel_testkit::reference::{BrownHwang, ConstantVelocity};
+use kestrel_testkit::strategies::spd;
+use nalgebra::{Matrix2, SMatrix, Vector1};
+use proptest::prelude::*;
+
+const EPS: f64 = f64::EPSILON;
+
+#[test]
+fn van_loan_matches_constant_velocity_closed_form() {
+    let cv = ConstantVelocity { q: 0.3, r: 1.0 };
+    for dt in [1e-3, 0.1, 1.0, 10.0] {
+        let d = VanLoan
+            .discretise_model(&cv.model::<f64>(), &(), dt)
+            .unwrap();
+        let (phi, qd) = cv.closed_form(dt);
+        // Van Loan reports its own rounding estimate; the closed form is exact, so the observed
+        // difference must be within a small multiple of that estimate.
+        let e_phi = (d.step.phi - phi).norm() / phi.norm();
+        let e_qd = (d.step.qd - qd).norm() / qd.norm();
+        assert!(
+            e_phi <= 4.0 * d.error.phi,
+            "dt {dt}: {e_phi:e} vs estimate {:e}",
+            d.error.phi
+        );
+        assert!(
+            e_qd <= 4.0 * d.error.qd,
+            "dt {dt}: {e_qd:e} vs estimate {:e}",
+            d.error.qd
+        );
+    }
+}
+
+#[test]
+fn van_loan_matches_brown_hwang_published_values() {
+    let d = VanLoan
+        .discretise_model(&BrownHwang::model::<f64>(), &(), BrownHwang::DT)
+        .unwrap();
+    // Published to 10 decimals: half a unit of the 10th decimal.
+    assert!((d.step.qd - BrownHwang::published_qd()).abs().max() <= 0.5e-10);
+    assert!((d.step.phi - BrownHwang::phi()).abs().max() <= 8.0 * EPS);
+    // In f32 the same model is right to f32 rounding (ε_f32 ≈ 1.2e-7 times ||Q_d|| ≈ 0.4).
+    let d32 = VanLoan
+        .discretise_model(&BrownHwang::model::<f32>(), &(), 0.1f32)
+        .unwrap();
+    let q32 = d32.step.qd.map(f64::from);
+    assert!((q32 - BrownHwang::published_qd()).abs().max() <= 64.0 * f32::EPSILON as f64 * 0.4);
+}
+
+#[test]
+fn discretiser_error_estimates_track_the_true_error() {
+    // Brown & Hwang has a closed-form Q_d, so each discretiser's true error is known.
+    let m = BrownHwang::model::<f64>();
+    let exact = BrownHwang::exact_qd();
+    let vl = VanLoan.discretise_model(&m, &(), BrownHwang::DT).unwrap();
+    let e = (vl.step.qd - exact).norm() / exact.norm();
+    assert!(
+        e <= vl.error.qd,
+        "Van Loan: {e:e} > estimate {:e}",
+        vl.error.qd
+    );
+    for order in 1..=9 {
+        let d = Taylor::new(order)
+            .unwrap()
+            .discretise_model(&m, &(), BrownHwang::DT)
+            .unwrap();
+        let e = (d.step.qd - exact).norm() / exact.norm();
+        // The estimate is the first omitted term times the geometric tail bound; for
+        // ||FΔt|| = 0.1 the omitted terms fall by >= 10x each, so the truth lies within
+        // [estimate/2, estimate] (measured: within 3%).
+        assert!(
+            e <= d.error.qd.max(4.0 * EPS),
+            "order {order}: {e:e} vs estimate {:e}",
+            d.error.qd
+        );
+        if d.error.qd > 100.0 * EPS {
+            assert!(
+                e >= 0.5 * d.error.qd,
+                "order {order}: {e:e} vs estimate {:e}",
+                d.error.qd
+            );
+        }
+        let ep = (d.step.phi - BrownHwang::phi()).norm() / BrownHwang::phi().norm();
+        assert!(
+            ep <= d.error.phi.max(4.0 * EPS),
+            "Φ order {order}: {ep:e} vs {:e}",
+            d.error.phi
+        );
+        if d.error.phi > 100.0 * EPS {
+            assert!(
+                ep >= 0.5 * d.error.phi,
+                "Φ order {order}: {ep:e} vs {:e}",
+                d.error.phi
+            );
+        }
+    }
+    let fo = FirstOrder.discretise_model(&m, &(), 0.1).unwrap();
+    let t1 = Taylor::new(1)
+        .unwrap()
+        .discretise_model(&m, &(), 0.1)
+        .unwrap();
+    assert_eq!(format!("{:?}", fo), format!("{:?}", t1));
+}
+
+/// Composite Simpson quadrature of `Q_d = ∫ Φ(s) G Q_c G^T Φ(s)^T ds` with `Φ(s)` from
+/// Van Loan at each node; the Simpson error is `Δt⁵/2880 max|f⁗| / n⁴`.
+fn quadrature_qd<const N: usize>(
+    f: &SMatrix<f64, N, N>,
+    gqg: &SMatrix<f64, N, N>,
+    dt: f64,
+    n: usize,
+) -> SMatrix<f64, N, N> {
+    let g = SMatrix::<f64, N, N>::identity();
+    let zero = SpectralDensity::<f64, N>::Diagonal(nalgebra::SVector::zeros());
+    let phi_at = |s: f64| {
+        if s == 0.0 {
+            SMatrix::<f64, N, N>::identity()
+        } else {
+            VanLoan.discretise(f, &g, &zero, s).unwrap().step.phi
+        }
+    };
+    let h = dt / n as f64;
+    let mut acc = SMatrix::<f64, N, N>::zeros();
+    for i in 0..=n {
+        let w = if i == 0 || i == n {
+            1.0
+        } else if i % 2 == 1 {
+            4.0
+        } else {
+            2.0
+        };
+        let p = phi_at(i as f64 * h);
+        acc += p * gqg * p.transpose() * w;
+    }
+    acc * (h / 3.0)
+}
+
+proptest! {
+    /// Φ(t1 + t2) = Φ(t2) Φ(t1) and Q_d(t1 + t2) = Φ(t2) Q_d(t1) Φ(t2)^T + Q_d(t2) for LTI.
+    #[test]
+    fn semigroup_property(a in proptest::collection::vec(-1.0f64..1.0, 9), q in spd::<3>(1e6, 1.0), t1 in 0.01f64..1.0, t2 in 0.01f64..1.0) {
+        let f = SMatrix::<f64, 3, 3>::from_vec(a);
+        let g = SMatrix::<f64, 3, 3>::identity();
+        let qc = SpectralDensity::Full(q);
+        let d1 = VanLoan.discretise(&f, &g, &qc, t1).unwrap();
+        let d2 = VanLoan.discretise(&f, &g, &qc, t2).unwrap();
+        let d12 = VanLoan.discretise(&f, &g, &qc, t1 + t2).unwrap();
+        let phi = d2.step.phi * d1.step.phi;
+        let qd = d2.step.phi * d1.step.qd * d2.step.phi.transpose() + d2.step.qd;
+        // Each side carries the discretiser's own estimated error, amplified by at most
+        // ||Φ||² through the products (||Φ|| <= e^{||F|| t} <= e^{6}).
+        let amp = d12.step.phi.norm().max(1.0).powi(2);
+        let tol = 4.0 * amp * (d1.error.phi + d2.error.phi + d12.error.phi);
+        prop_assert!((phi - d12.step.phi).norm() / d12.step.phi.norm() <= tol);
+        prop_assert!((qd - d12.step.qd).norm() / d12.step.qd.norm() <= tol);
+    }
+
+    /// Van Loan's Q_d equals a fine Simpson quadrature of its defining integral.
+    #[test]
+    fn van_loan_matches_quadrature(a in proptest::collection::vec(-1.0f64..1.0, 4), q in spd::<2>(1e3, 1.0), dt in 0.05f64..1.0) {
+        let f = SMatrix::<f64, 2, 2>::from_vec(a);
+        let g = Matrix2::identity();
+        let d = VanLoan.discretise(&f, &g, &SpectralDensity::Full(q), dt).unwrap();
+        let quad = quadrature_qd(&f, &q, dt, 64);
+        // Simpson error: |E| <= h⁴ Δt / 180 · max||f⁗||, h = Δt/n, f(s) = Φ(s) S Φ(s)^T.
+        // With ||F||_2 <= ||F||_F <= 2: ||f⁗|| <= (2||F||)⁴ ||S|| e^{2||F||Δt} <= 256 ||S|| e^{4Δt},
+        // and ||Q_d|| >= λ_min(S) Δt e^{-4Δt}; so rel <= h⁴/180 · 256 κ(S) e^{8Δt}, plus rounding.
+        let rel = (d.step.qd - quad).norm() / d.step.qd.norm();
+        let kappa = q.norm() / nalgebra::SymmetricEigen::new(q).eigenvalues.min();
+        let bound = (dt / 64.0).powi(4) / 180.0 * 256.0 * (8.0 * dt).exp() * kappa + 1e-12;
+        prop_assert!(rel <= bound, "rel {rel:e} bound {bound:e}");
+    }
+
+    /// UDU^T reconstructs P for SPD P with condition numbers up to 1e10.
+    #[test]
+    fn udu_reconstructs(p in spd::<5>(1e10, 1.0)) {
+        let f = udu(&p).unwrap();
+        // Backward error of the factorisation: |ΔP| <= c N ε |U| D |U^T| entrywise (Higham,
+        // Thm 10.3 for Cholesky); in norm, with ||U||² <= κ for this pivot order, c = 4.
+        let tol = 4.0 * 5.0 * EPS * p.norm() * udu_reconstruct(&f.u.abs(), &f.d).norm().max(1.0);
+        prop_assert!((udu_reconstruct(&f.u, &f.d) - p).norm() <= tol);
+        prop_assert!(f.d.iter().all(|&d| d >= 0.0));
+    }
+}
+
+#[test]
+fn discretisers_reject_bad_input_with_typed_errors() {
+    use kestrel::core::CoreError;
+    let m = ConstantVelocity { q: 1.0, r: 1.0 }.model::<f64>();
+    for dt in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            VanLoan.discretise_model(&m, &(), dt),
+            Err(CoreError::NonPositiveStep { .. })
+        ));
+        assert!(matches!(
+            FirstOrder.discretise_model(&m, &(), dt),
+            Err(CoreError::NonPositiveStep { .. })
+        ));
+    }
+    let full_bad = SpectralDensity::Full(nalgebra::Matrix1::new(-2.0));
+    assert!(matches!(
+        VanLoan.discretise(&m.f(&()), &m.g(&()), &full_bad, 0.1),
+        Err(CoreError::NotPositiveSemiDefinite { .. })
+    ));
+    let asym = SpectralDensity::Full(Matrix2::new(1.0, 0.5, 0.0, 1.0));
+    assert!(matches!(
+        VanLoan.discretise(&m.f(&()), &Matrix2::identity(), &asym, 0.1),
+        Err(CoreError::NotSymmetric { .. })
+    ));
+    let inf = SpectralDensity::Diagonal(Vector1::new(f64::INFINITY));
+    assert!(matches!(
+        VanLoan.discretise(&m.f(&()), &m.g(&()), &inf, 0.1),
+        Err(CoreError::NonFinite { .. })
+    ));
+}

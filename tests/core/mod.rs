@@ -1,0 +1,3 @@
+//! Discretisation and kernel properties.
+
+mod discretisation;

@@ -1,0 +1,5 @@
+//! Every numerical form on every reference model, the Grewal & Andrews example, properties.
+
+mod conformance;
+mod grewal_andrews;
+mod properties;

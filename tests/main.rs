@@ -1,0 +1,7 @@
+//! The one integration-test binary: `cargo test --workspace` runs it with the unit tests.
+//!
+//! Module tree: `core` (discretisation and kernels), `forms` (conformance of every numerical
+//! form on every reference model, the Grewal & Andrews example, property tests).
+
+mod core;
+mod forms;
