@@ -1,1 +1,356 @@
-fn main() {}
+//! Benchmarks of the numerical forms, and of peers on the same model in the same run.
+//!
+//! Groups:
+//! - `bench5/*`: one predict + one update of the 5-state model (`kestrel_testkit::reference::
+//!   Bench5`) for each kestrel form, a hand-written nalgebra fixed-size loop (the practical
+//!   floor), adskalman (optimal and Joseph updates) and bayes_estimate's UD filter. Before any
+//!   timing, every implementation runs 2000 steps and must produce the same estimate.
+//! - `predict/{f64,f32}/{form}/{n}` and `update/...`: each form's predict and update alone at
+//!   n = 4, 5, 9, 15.
+//!
+//! Run: `cargo bench --bench forms` (full), or `cargo bench --bench forms -- bench5` (peers).
+//! Results and how to read them: `docs/performance.md`.
+
+use std::hint::black_box;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use kestrel::core::{DiscreteStep, LinearSensor, Scalar, scalar::c};
+use kestrel::filter::{AnyFilter, FormKind, KalmanFilter, UpdateMode};
+use kestrel_testkit::reference::Bench5;
+use nalgebra::{Matrix1, SMatrix, SVector, U5, Vector1};
+
+const STEPS_PER_ITER: usize = 100;
+
+/// The hand-written floor: fixed-size nalgebra, conventional update, no checks.
+#[derive(Clone)]
+struct HandWritten {
+    x: SVector<f64, 5>,
+    p: SMatrix<f64, 5, 5>,
+}
+
+impl HandWritten {
+    #[inline]
+    fn step(
+        &mut self,
+        phi: &SMatrix<f64, 5, 5>,
+        q: &SMatrix<f64, 5, 5>,
+        h: &SMatrix<f64, 1, 5>,
+        r: f64,
+        z: f64,
+    ) {
+        self.x = phi * self.x;
+        self.p = phi * self.p * phi.transpose() + q;
+        let ph = self.p * h.transpose();
+        let s = (h * ph)[(0, 0)] + r;
+        let k = ph / s;
+        self.x += k * (z - (h * self.x)[(0, 0)]);
+        self.p -= k * ph.transpose();
+    }
+}
+
+mod peers {
+    use adskalman::{ObservationModel, TransitionModelLinearNoControl};
+    use nalgebra::{OMatrix, U1, U5};
+
+    pub struct Motion {
+        pub f: OMatrix<f64, U5, U5>,
+        pub ft: OMatrix<f64, U5, U5>,
+        pub q: OMatrix<f64, U5, U5>,
+    }
+    impl TransitionModelLinearNoControl<f64, U5> for Motion {
+        fn F(&self) -> &OMatrix<f64, U5, U5> {
+            &self.f
+        }
+        fn FT(&self) -> &OMatrix<f64, U5, U5> {
+            &self.ft
+        }
+        fn Q(&self) -> &OMatrix<f64, U5, U5> {
+            &self.q
+        }
+    }
+    pub struct Obs {
+        pub h: OMatrix<f64, U1, U5>,
+        pub ht: OMatrix<f64, U5, U1>,
+        pub r: OMatrix<f64, U1, U1>,
+    }
+    impl ObservationModel<f64, U5, U1> for Obs {
+        fn H(&self) -> &OMatrix<f64, U1, U5> {
+            &self.h
+        }
+        fn HT(&self) -> &OMatrix<f64, U5, U1> {
+            &self.ht
+        }
+        fn R(&self) -> &OMatrix<f64, U1, U1> {
+            &self.r
+        }
+    }
+}
+
+fn check_same_estimates() {
+    let (phi, q) = Bench5::step::<f64>();
+    let sensor = Bench5::sensor::<f64>();
+    let (x0, p0) = Bench5::prior::<f64>();
+    let steps = 2000;
+    let step = DiscreteStep::new(phi, q).unwrap();
+
+    let mut ours: Vec<(String, SVector<f64, 5>, SMatrix<f64, 5, 5>)> = Vec::new();
+    for form in FormKind::ALL {
+        let mut f = AnyFilter::new(form, x0, p0, UpdateMode::Batch).unwrap();
+        for k in 0..steps {
+            f.predict(&step).unwrap();
+            f.update(&sensor, &(), &Vector1::new(Bench5::measurement(k)), None)
+                .unwrap();
+        }
+        ours.push((form.id().into(), *f.state(), f.covariance()));
+    }
+    let mut hw = HandWritten { x: x0, p: p0 };
+    for k in 0..steps {
+        hw.step(&phi, &q, &sensor.h, 225.0, Bench5::measurement(k));
+    }
+    ours.push(("hand-written".into(), hw.x, hw.p));
+
+    use adskalman::{
+        CovarianceUpdateMethod, ObservationModel, StateAndCovariance,
+        TransitionModelLinearNoControl,
+    };
+    let motion = peers::Motion {
+        f: phi,
+        ft: phi.transpose(),
+        q,
+    };
+    let obs = peers::Obs {
+        h: sensor.h,
+        ht: sensor.h.transpose(),
+        r: Matrix1::new(225.0),
+    };
+    for (name, method) in [
+        ("adskalman", CovarianceUpdateMethod::OptimalKalman),
+        ("adskalman-joseph", CovarianceUpdateMethod::JosephForm),
+    ] {
+        let mut est = StateAndCovariance::new(x0, p0);
+        for k in 0..steps {
+            let prior = motion.predict(&est);
+            est = obs
+                .update(&prior, &Vector1::new(Bench5::measurement(k)), method)
+                .unwrap();
+        }
+        ours.push((name.into(), *est.state(), *est.covariance()));
+    }
+    {
+        use bayes_estimate::estimators::ud::UDState;
+        use bayes_estimate::models::{KalmanEstimator, KalmanState};
+        use bayes_estimate::noise::{CoupledNoise, UncorrelatedNoise};
+        let mut ud = UDState::<f64, U5>::try_from(KalmanState { x: x0, X: p0 }).unwrap();
+        let noise = CoupledNoise {
+            q: SVector::<f64, 5>::from_fn(|i, _| q[(i, i)]),
+            G: SMatrix::<f64, 5, 5>::identity(),
+        };
+        let obs_noise = UncorrelatedNoise {
+            q: Vector1::new(225.0),
+        };
+        let mut scratch = ud.new_predict_scratch(U5);
+        let mut oscratch = ud.new_observe_scratch();
+        for k in 0..steps {
+            let xp = phi * ud.x;
+            ud.predict_use_scratch(&mut scratch, &xp, &phi, &noise)
+                .unwrap();
+            let s = Vector1::new(Bench5::measurement(k) - (sensor.h * ud.x)[(0, 0)]);
+            ud.observe_innovation_use_scratch(&mut oscratch, &s, &sensor.h, &obs_noise)
+                .unwrap();
+        }
+        let ks = ud.kalman_state().unwrap();
+        ours.push(("bayes_estimate-ud".into(), ks.x, ks.X));
+    }
+    // The steady-state P of this model has κ ≈ 1e9 (the scale-factor state is nearly
+    // unobservable); the implementations agree to ε κ ≈ 2e-7 relative, we require 1e-6.
+    let (_, xr, pr) = &ours[0];
+    for (name, x, p) in &ours[1..] {
+        let dx = (x - xr).norm() / xr.norm();
+        let dp = (p - pr).norm() / pr.norm();
+        assert!(
+            dx < 1e-6 && dp < 1e-6,
+            "{name} disagrees with kestrel: dx {dx:e}, dP {dp:e}"
+        );
+    }
+}
+
+fn bench5(c: &mut Criterion) {
+    check_same_estimates();
+    let (phi, q) = Bench5::step::<f64>();
+    let sensor = Bench5::sensor::<f64>();
+    let (x0, p0) = Bench5::prior::<f64>();
+    let step = DiscreteStep::new(phi, q).unwrap();
+    let zs: Vec<f64> = (0..STEPS_PER_ITER).map(Bench5::measurement).collect();
+    let mut g = c.benchmark_group("bench5");
+    g.throughput(criterion::Throughput::Elements(STEPS_PER_ITER as u64));
+
+    g.bench_function("hand-written", |b| {
+        b.iter(|| {
+            let mut hw = HandWritten { x: x0, p: p0 };
+            for &z in &zs {
+                hw.step(&phi, &q, &sensor.h, 225.0, z);
+            }
+            black_box(hw.x)
+        })
+    });
+    for form in FormKind::ALL {
+        g.bench_function(format!("kestrel-{}", form.id()), |b| {
+            let f0 = AnyFilter::new(form, x0, p0, UpdateMode::Batch).unwrap();
+            b.iter(|| {
+                let mut f = f0.clone();
+                for &z in &zs {
+                    f.predict(&step).unwrap();
+                    f.update(&sensor, &(), &Vector1::new(z), None).unwrap();
+                }
+                black_box(*f.state())
+            })
+        });
+    }
+    {
+        use adskalman::{
+            CovarianceUpdateMethod, ObservationModel, StateAndCovariance,
+            TransitionModelLinearNoControl,
+        };
+        let motion = peers::Motion {
+            f: phi,
+            ft: phi.transpose(),
+            q,
+        };
+        let obs = peers::Obs {
+            h: sensor.h,
+            ht: sensor.h.transpose(),
+            r: Matrix1::new(225.0),
+        };
+        for (name, method) in [
+            ("adskalman", CovarianceUpdateMethod::OptimalKalman),
+            ("adskalman-joseph", CovarianceUpdateMethod::JosephForm),
+        ] {
+            g.bench_function(name, |b| {
+                b.iter(|| {
+                    let mut est = StateAndCovariance::new(x0, p0);
+                    for &z in &zs {
+                        let prior = motion.predict(&est);
+                        est = obs.update(&prior, &Vector1::new(z), method).unwrap();
+                    }
+                    black_box(*est.state())
+                })
+            });
+        }
+    }
+    {
+        use bayes_estimate::estimators::ud::UDState;
+        use bayes_estimate::models::KalmanState;
+        use bayes_estimate::noise::{CoupledNoise, UncorrelatedNoise};
+        let noise = CoupledNoise {
+            q: SVector::<f64, 5>::from_fn(|i, _| q[(i, i)]),
+            G: SMatrix::<f64, 5, 5>::identity(),
+        };
+        let obs_noise = UncorrelatedNoise {
+            q: Vector1::new(225.0),
+        };
+        g.bench_function("bayes_estimate-ud", |b| {
+            b.iter(|| {
+                let mut ud = UDState::<f64, U5>::try_from(KalmanState { x: x0, X: p0 }).unwrap();
+                let mut scratch = ud.new_predict_scratch(U5);
+                let mut oscratch = ud.new_observe_scratch();
+                for &z in &zs {
+                    let xp = phi * ud.x;
+                    ud.predict_use_scratch(&mut scratch, &xp, &phi, &noise)
+                        .unwrap();
+                    let s = Vector1::new(z - (sensor.h * ud.x)[(0, 0)]);
+                    ud.observe_innovation_use_scratch(&mut oscratch, &s, &sensor.h, &obs_noise)
+                        .unwrap();
+                }
+                black_box(ud.x.clone())
+            })
+        });
+    }
+    g.finish();
+}
+
+/// A deterministic, mildly damped n-state model: `Φ = I + 0.01 A` with a banded `A`.
+fn model<T: Scalar, const N: usize>()
+-> (DiscreteStep<T, N>, LinearSensor<T, N, 1>, SMatrix<T, N, N>) {
+    let a = SMatrix::<f64, N, N>::from_fn(|i, j| {
+        if i == j {
+            -0.1
+        } else if j == i + 1 {
+            1.0
+        } else if i == j + 1 {
+            -0.05
+        } else {
+            0.0
+        }
+    });
+    let phi = (SMatrix::<f64, N, N>::identity() + a * 0.01).map(c::<T>);
+    let qd = SMatrix::<f64, N, N>::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| {
+        1e-4 * (1.0 + i as f64)
+    }))
+    .map(c::<T>);
+    let mut h = SMatrix::<T, 1, N>::zeros();
+    h[(0, 0)] = T::one();
+    let p0 =
+        SMatrix::<f64, N, N>::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| 10.0 + i as f64))
+            .map(c::<T>);
+    (
+        DiscreteStep { phi, qd },
+        LinearSensor {
+            h,
+            r: Matrix1::new(c(4.0)),
+        },
+        p0,
+    )
+}
+
+fn forms_at<T: Scalar, const N: usize>(c: &mut Criterion, ty: &str) {
+    let (step, sensor, p0) = model::<T, N>();
+    for form in FormKind::ALL {
+        let f0 = AnyFilter::<T, N>::new(form, SVector::zeros(), p0, UpdateMode::Batch).unwrap();
+        c.bench_with_input(
+            BenchmarkId::new(format!("predict/{ty}/{}", form.id()), N),
+            &N,
+            |b, _| {
+                let mut f = f0.clone();
+                b.iter(|| {
+                    f.predict(black_box(&step)).unwrap();
+                })
+            },
+        );
+        c.bench_with_input(
+            BenchmarkId::new(format!("update/{ty}/{}", form.id()), N),
+            &N,
+            |b, _| {
+                // Each iteration: restore the prior, then update, so P does not collapse.
+                b.iter_batched_ref(
+                    || f0.clone(),
+                    |f| {
+                        f.update(&sensor, &(), black_box(&Vector1::new(T::one())), None)
+                            .unwrap();
+                    },
+                    criterion::BatchSize::SmallInput,
+                )
+            },
+        );
+    }
+}
+
+fn sizes(c: &mut Criterion) {
+    forms_at::<f64, 4>(c, "f64");
+    forms_at::<f64, 5>(c, "f64");
+    forms_at::<f64, 9>(c, "f64");
+    forms_at::<f64, 15>(c, "f64");
+    forms_at::<f32, 4>(c, "f32");
+    forms_at::<f32, 5>(c, "f32");
+    forms_at::<f32, 9>(c, "f32");
+    forms_at::<f32, 15>(c, "f32");
+}
+
+fn config() -> Criterion {
+    Criterion::default()
+        .sample_size(40)
+        .warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2))
+}
+
+criterion_group! { name = benches; config = config(); targets = bench5, sizes }
+criterion_main!(benches);

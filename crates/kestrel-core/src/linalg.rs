@@ -19,6 +19,28 @@ use num_traits::Float;
 use crate::error::CoreError;
 use crate::scalar::{Scalar, c, eps, to_f64};
 
+/// Whether every entry is finite.
+///
+/// `v - v` is exactly 0 for finite `v` and NaN for ±∞ and NaN, so the sum of those terms is
+/// NaN iff some entry is not finite (no overflow is possible: the terms are 0 or NaN). Four
+/// independent accumulators keep the adds off one dependency chain; this check runs on every
+/// predict and update.
+#[inline]
+pub fn all_finite<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
+    let s = m.as_slice();
+    let mut acc = [T::zero(); 4];
+    let mut chunks = s.chunks_exact(4);
+    for ch in &mut chunks {
+        for k in 0..4 {
+            acc[k] += ch[k] - ch[k];
+        }
+    }
+    for (k, v) in chunks.remainder().iter().enumerate() {
+        acc[k] += *v - *v;
+    }
+    !((acc[0] + acc[1]) + (acc[2] + acc[3])).is_nan()
+}
+
 /// Relative asymmetry `||A - A^T||_F / ||A||_F` (0 for the zero matrix).
 pub fn asymmetry<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
     let norm = a.norm();

@@ -13,6 +13,7 @@
 //! Both support the batch update and the sequential (scalar-by-scalar) update.
 //! At the optimal gain the two are algebraically equal.
 
+use kestrel_core::linalg::all_finite;
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
 
@@ -120,7 +121,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
         let x = step.phi * self.x;
         let p = step.phi * self.p * step.phi.transpose() + step.qd;
-        if !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
+        if !(all_finite(&x) && all_finite(&p)) {
             return Err(FilterError::NonFinite {
                 what: "predicted state or covariance",
             });
@@ -174,7 +175,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
                 inn
             }
         };
-        if !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
+        if !(all_finite(&x) && all_finite(&p)) {
             return Err(FilterError::NonFinite {
                 what: "updated state or covariance",
             });

@@ -9,6 +9,7 @@
 //! `-M ε λ_max` is a genuinely indefinite `S`: [`FilterError::NotPositiveDefiniteInnovation`].
 
 use kestrel_core::Scalar;
+use kestrel_core::linalg::all_finite;
 use kestrel_core::linalg::symmetric_eigenvalues;
 use kestrel_core::scalar::{c, eps, to_f64};
 use nalgebra::{Cholesky, SMatrix, SVector};
@@ -68,18 +69,33 @@ impl<T: Scalar> Gate<T> {
     }
 }
 
-/// Analyses `S` and `ν`: returns `(Cholesky of S, NIS, rcond)` or the typed failure.
+/// Analyses `S` and `ν`: returns `(S^{-1}, NIS, rcond)` or the typed failure.
+///
+/// For `M = 1` the analysis is closed-form (`rcond = 1`, `S^{-1} = 1/s`); otherwise the
+/// eigenvalues decide singularity and a Cholesky factorisation solves.
+#[inline]
 pub(crate) fn analyse<T: Scalar, const M: usize>(
     residual: &SVector<T, M>,
     s: &SMatrix<T, M, M>,
-) -> Result<(Cholesky<T, nalgebra::Const<M>>, T, T), FilterError> {
-    if !residual.iter().all(|v| v.is_finite()) {
+) -> Result<(SMatrix<T, M, M>, T, T), FilterError> {
+    if !all_finite(residual) {
         return Err(FilterError::NonFinite { what: "innovation" });
     }
-    if !s.iter().all(|v| v.is_finite()) {
+    if !all_finite(s) {
         return Err(FilterError::NonFinite {
             what: "innovation covariance S",
         });
+    }
+    if M == 1 {
+        let s0 = s[(0, 0)];
+        if s0 <= T::zero() {
+            return Err(FilterError::NotPositiveDefiniteInnovation {
+                min_eigenvalue: to_f64(s0),
+            });
+        }
+        let inv = T::one() / s0;
+        let nis = residual[0] * residual[0] * inv;
+        return Ok((SMatrix::<T, M, M>::from_element(inv), nis, T::one()));
     }
     let ev = symmetric_eigenvalues(s);
     let (lo, hi) = (ev[0], ev[M - 1]);
@@ -99,15 +115,17 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
     let chol = Cholesky::new(*s).ok_or(FilterError::NotPositiveDefiniteInnovation {
         min_eigenvalue: to_f64(lo),
     })?;
-    let nis = residual.dot(&chol.solve(residual));
-    Ok((chol, nis, rcond))
+    // S^{-1} from the factor (M is small; the gain and NIS both need it).
+    let s_inv = chol.inverse();
+    let nis = residual.dot(&(s_inv * residual));
+    Ok((s_inv, nis, rcond))
 }
 
 /// Cholesky factor `L` of `R = L L^T` for whitening vector measurements.
 pub(crate) fn whitening<T: Scalar, const M: usize>(
     r: &SMatrix<T, M, M>,
 ) -> Result<SMatrix<T, M, M>, FilterError> {
-    if !r.iter().all(|v| v.is_finite()) {
+    if !all_finite(&r) {
         return Err(FilterError::NonFinite { what: "R" });
     }
     Cholesky::new(*r)

@@ -16,6 +16,7 @@
 //! full (not triangular); the next time update re-triangularises it. References: Potter &
 //! Stern (1963); Verhaegen & Van Dooren, IEEE TAC 31(10), 1986; Grewal & Andrews §6.5.
 
+use kestrel_core::linalg::all_finite;
 use kestrel_core::linalg::{householder_lower, min_eigenvalue, psd_sqrt};
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
@@ -100,7 +101,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
             psd_sqrt(&step.qd)?
         };
         let s = householder_lower(step.phi * self.s, lq);
-        if !x.iter().chain(s.iter()).all(|v| v.is_finite()) {
+        if !(all_finite(&x) && all_finite(&s)) {
             return Err(FilterError::NonFinite {
                 what: "predicted state or S",
             });
@@ -130,7 +131,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
         if !passes(gate, inn.nis) {
             return Ok(UpdateOutcome::Rejected(inn));
         }
-        if !s.iter().all(|v| v.is_finite()) {
+        if !all_finite(&s) {
             return Err(FilterError::NonFinite { what: "updated S" });
         }
         self.x = x;

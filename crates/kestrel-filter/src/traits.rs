@@ -1,5 +1,6 @@
 //! The one trait every numerical form implements, and the helpers the forms share.
 
+use kestrel_core::linalg::all_finite;
 use kestrel_core::linalg::{asymmetry, min_eigenvalue};
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
@@ -109,7 +110,7 @@ pub(crate) fn validate_prior<T: Scalar, const N: usize>(
     x: &SVector<T, N>,
     p: &SMatrix<T, N, N>,
 ) -> Result<(), FilterError> {
-    if !x.iter().all(|v| v.is_finite()) {
+    if !all_finite(&x) {
         return Err(FilterError::NonFinite {
             what: "prior state",
         });
@@ -139,18 +140,19 @@ pub(crate) fn reset_states<T: Scalar, const N: usize>(
 }
 
 /// Checks the inputs every update shares.
+#[inline]
 pub(crate) fn check_inputs<T: Scalar, const N: usize, const M: usize>(
     residual: &SVector<T, M>,
     h: &SMatrix<T, M, N>,
     r: &SMatrix<T, M, M>,
 ) -> Result<(), FilterError> {
-    if !residual.iter().all(|v| v.is_finite()) {
+    if !all_finite(&residual) {
         return Err(FilterError::NonFinite { what: "innovation" });
     }
-    if !h.iter().all(|v| v.is_finite()) {
+    if !all_finite(&h) {
         return Err(FilterError::NonFinite { what: "H" });
     }
-    if !r.iter().all(|v| v.is_finite()) {
+    if !all_finite(&r) {
         return Err(FilterError::NonFinite { what: "R" });
     }
     Ok(())
@@ -160,6 +162,7 @@ pub(crate) fn check_inputs<T: Scalar, const N: usize, const M: usize>(
 ///
 /// `pht = P⁻ H^T` is computed by the form from its own representation. Returns the
 /// byproducts and whether the gate passes. Refuses a numerically singular `S`.
+#[inline]
 pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
     residual: SVector<T, M>,
     h: &SMatrix<T, M, N>,
@@ -169,9 +172,10 @@ pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
 ) -> Result<(Innovation<T, N, M>, bool), FilterError> {
     check_inputs(&residual, h, r)?;
     let s = h * pht + r;
-    let (chol, nis, rcond) = analyse(&residual, &s)?;
-    // K = P H^T S^{-1} = (S^{-1} H P)^T: solve, don't invert.
-    let gain = chol.solve(&pht.transpose()).transpose();
+    let (s_inv, nis, rcond) = analyse(&residual, &s)?;
+    // K = P H^T S^{-1}. S^{-1} is formed from its Cholesky factor only after the singularity
+    // test has passed (rcond > M ε), so its relative error is bounded by ε / rcond.
+    let gain = pht * s_inv;
     Ok((
         Innovation {
             residual,
@@ -185,6 +189,7 @@ pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
 }
 
 /// Whether the NIS passes the gate.
+#[inline]
 pub(crate) fn passes<T: Scalar>(gate: Option<Gate<T>>, nis: T) -> bool {
     gate.is_none_or(|g| nis <= g.threshold)
 }
@@ -209,6 +214,7 @@ pub(crate) struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
 ///
 /// The effective gain: `δ_i = (I - k_i h_i^T) δ_{i-1} + k_i ν̃_i`, so `δ_M = G ν_w` with
 /// `G ← (I - k_i h_i^T) G`, column `i` of `G` set to `k_i`; `K = G L^{-1}`.
+#[inline]
 pub(crate) fn sequential<T: Scalar, const N: usize, const M: usize, F>(
     x: &mut SVector<T, N>,
     h: &SMatrix<T, M, N>,
@@ -256,7 +262,7 @@ where
         g -= k * hg;
         g.set_column(i, &k);
     }
-    if !x.iter().all(|v| v.is_finite()) {
+    if !all_finite(&x) {
         return Err(FilterError::NonFinite {
             what: "updated state",
         });
@@ -274,6 +280,7 @@ where
 }
 
 /// Builds the byproducts of a sequential update.
+#[inline]
 pub(crate) fn sequential_innovation<T: Scalar, const N: usize, const M: usize>(
     residual: SVector<T, M>,
     h: &SMatrix<T, M, N>,

@@ -19,6 +19,7 @@
 //! `O(N²)`; per time update `O(N³)`. References: Bierman, *Factorization Methods for Discrete
 //! Sequential Estimation* (1977); Thornton, NASA TM-33-798 (1976); Grewal & Andrews §6.5–6.6.
 
+use kestrel_core::linalg::all_finite;
 use kestrel_core::linalg::{Udu, min_eigenvalue, mwgs, udu, udu_reconstruct};
 use kestrel_core::scalar::to_f64;
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
@@ -132,7 +133,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
             })
         })?;
         let Udu { u, d } = mwgs(step.phi * self.u, &self.d, uq, &dq);
-        if !x.iter().chain(u.iter()).all(|v| v.is_finite()) {
+        if !(all_finite(&x) && all_finite(&u)) {
             return Err(FilterError::NonFinite {
                 what: "predicted state or U",
             });
@@ -174,7 +175,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
         if !passes(gate, inn.nis) {
             return Ok(UpdateOutcome::Rejected(inn));
         }
-        if !u.iter().all(|v| v.is_finite()) {
+        if !all_finite(&u) {
             return Err(FilterError::NonFinite { what: "updated U" });
         }
         check_d(&d)?;
