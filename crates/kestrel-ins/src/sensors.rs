@@ -1,0 +1,165 @@
+//! Sensor error models (paper eq. 2 and table 1), each both a seeded truth simulator and the
+//! parameter source of the filter-side models.
+//!
+//! - Barometer: `h_B = h_T + B + S h_T + v_B`, `Ḃ = -B/τ + w`, `Ṡ = 0`, `v_B` white per sample.
+//!   `w` has spectral density `q_w` (m²/s²·s); `B(0) ~ N(0, σ_B0²)`, `S ~ N(0, σ_S²)`.
+//! - GPS altitude: `h_GPS = h_T + v_GPS`, white per sample.
+//! - Accelerometer: `f_meas = f + b_a + n`, `n` white with spectral density `q_a`
+//!   ((m/s²)²/Hz), so a sample over a step `Δt` has variance `q_a / Δt`; `b_a ~ N(0, σ_ba²)`
+//!   (optional, 0 in the paper).
+//!
+//! Units of table 1 (our reading, see `docs/reproduction.md`): baro and GPS noise are 1σ per
+//! sample; the Markov driving noise (0.01) and the accelerometer noise (0.005) are `σ` with
+//! `q = σ²` per second.
+
+use kestrel_core::noise::{GaussMarkov, ScalarProcess, white};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::InsError;
+
+fn nonneg(name: &'static str, v: f64) -> Result<(), InsError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(InsError::InvalidParameter {
+            name,
+            reason: "must be finite and >= 0",
+        })
+    }
+}
+
+/// Barometer error parameters (eq. 2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Barometer {
+    /// White measurement noise, 1σ per sample, m.
+    pub noise_sigma: f64,
+    /// Correlation time of the bias, s.
+    pub bias_tau: f64,
+    /// Driving noise `w` of the bias: `σ` with spectral density `q_w = σ²`, m²/s.
+    pub bias_driving_sigma: f64,
+    /// Initial bias, 1σ, m.
+    pub bias_initial_sigma: f64,
+    /// Scale-factor error, 1σ (dimensionless).
+    pub scale_sigma: f64,
+}
+
+impl Barometer {
+    /// Table 1: 3 m noise, τ = 100 s, driving 0.01, initial bias 10 m, scale factor 0.01.
+    pub fn paper() -> Self {
+        Self {
+            noise_sigma: 3.0,
+            bias_tau: 100.0,
+            bias_driving_sigma: 0.01,
+            bias_initial_sigma: 10.0,
+            scale_sigma: 0.01,
+        }
+    }
+
+    /// Validates the parameters.
+    pub fn validate(&self) -> Result<(), InsError> {
+        nonneg("baro.noise_sigma", self.noise_sigma)?;
+        nonneg("baro.bias_driving_sigma", self.bias_driving_sigma)?;
+        nonneg("baro.bias_initial_sigma", self.bias_initial_sigma)?;
+        nonneg("baro.scale_sigma", self.scale_sigma)?;
+        if !(self.bias_tau.is_finite() && self.bias_tau > 0.0) {
+            return Err(InsError::InvalidParameter {
+                name: "baro.bias_tau",
+                reason: "must be finite and > 0",
+            });
+        }
+        Ok(())
+    }
+
+    /// The bias as a Gauss-Markov process.
+    pub fn bias_process(&self) -> GaussMarkov {
+        // Validated parameters cannot fail here; an unvalidated τ <= 0 falls back to τ = ∞.
+        GaussMarkov::new(self.bias_tau, self.bias_driving_sigma.powi(2))
+            .unwrap_or_else(|_| GaussMarkov::new(f64::MAX, 0.0).expect("τ = f64::MAX is valid"))
+    }
+
+    /// Draws the initial error state of one barometer.
+    pub fn draw<R: Rng + ?Sized>(&self, rng: &mut R) -> BaroState {
+        BaroState {
+            bias: white(self.bias_initial_sigma, rng),
+            scale: white(self.scale_sigma, rng),
+        }
+    }
+
+    /// Advances the bias by `dt` (exact Gauss-Markov step).
+    pub fn propagate<R: Rng + ?Sized>(&self, s: &mut BaroState, dt: f64, rng: &mut R) {
+        s.bias = self.bias_process().step(s.bias, dt, rng);
+    }
+
+    /// One measurement of the true height `h`.
+    pub fn measure<R: Rng + ?Sized>(&self, s: &BaroState, h: f64, rng: &mut R) -> f64 {
+        h + s.bias + s.scale * h + white(self.noise_sigma, rng)
+    }
+}
+
+/// The error state of one simulated barometer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaroState {
+    /// Bias `B`, m.
+    pub bias: f64,
+    /// Scale-factor error `S`.
+    pub scale: f64,
+}
+
+/// GPS altitude error parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gps {
+    /// White noise, 1σ per sample, m.
+    pub noise_sigma: f64,
+}
+
+impl Gps {
+    /// Table 1: 15 m.
+    pub fn paper() -> Self {
+        Self { noise_sigma: 15.0 }
+    }
+    /// Validates the parameters.
+    pub fn validate(&self) -> Result<(), InsError> {
+        nonneg("gps.noise_sigma", self.noise_sigma)
+    }
+    /// One measurement of the true height `h`.
+    pub fn measure<R: Rng + ?Sized>(&self, h: f64, rng: &mut R) -> f64 {
+        h + white(self.noise_sigma, rng)
+    }
+}
+
+/// Accelerometer error parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Accelerometer {
+    /// White noise `σ` with spectral density `q_a = σ²`, m/s²/√Hz.
+    pub noise_sigma: f64,
+    /// Random-constant bias, 1σ, m/s² (0: no bias, as in the paper).
+    #[serde(default)]
+    pub bias_sigma: f64,
+}
+
+impl Accelerometer {
+    /// Table 1: 0.005, no bias.
+    pub fn paper() -> Self {
+        Self {
+            noise_sigma: 0.005,
+            bias_sigma: 0.0,
+        }
+    }
+    /// Validates the parameters.
+    pub fn validate(&self) -> Result<(), InsError> {
+        nonneg("accel.noise_sigma", self.noise_sigma)?;
+        nonneg("accel.bias_sigma", self.bias_sigma)
+    }
+    /// Spectral density `q_a`.
+    pub fn q(&self) -> f64 {
+        self.noise_sigma * self.noise_sigma
+    }
+    /// Standard deviation of one noise sample averaged over a step `dt`: `sqrt(q_a / dt)`.
+    pub fn sample_sigma(&self, dt: f64) -> f64 {
+        (self.q() / dt).sqrt()
+    }
+}
