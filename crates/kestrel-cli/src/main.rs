@@ -1,1 +1,230 @@
-fn main() {}
+//! `kestrel`: the command-line front end.
+//!
+//! - `kestrel reproduce`: the paper's study on the embedded default scenario
+//!   (`scenarios/paper.toml`), all trajectories and variants, into `results/`;
+//! - `kestrel run SCENARIO.toml`: the same engine from a scenario file;
+//! - `kestrel gains --time-constant T | --poles P1,P2[,P3]`: damping-loop gains and poles;
+//! - `kestrel scenario`: prints the embedded default scenario (a starting point for your own).
+//!
+//! Exit codes: 0 success; 2 bad usage or an invalid scenario (nothing written); 1 a failure
+//! while running or writing (nothing written either: outputs are committed atomically).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use kestrel_ins::gains::{LoopGains, LoopOrder};
+use kestrel_vertical::Scenario;
+use kestrel_vertical::reproduce::{self, Overrides, ReproduceError};
+use nalgebra::Complex;
+
+#[derive(Parser)]
+#[command(
+    name = "kestrel",
+    version,
+    about = "Baro-inertial vertical-channel estimation: the Seo-Lee-Park study on the kestrel framework"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Args)]
+struct RunOptions {
+    /// Monte Carlo runs per trajectory (overrides the scenario).
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Master seed (overrides the scenario).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Output directory (replaced atomically when the run completes).
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Skip the figures.
+    #[arg(long)]
+    no_plots: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Reproduce the paper: the embedded default scenario, all trajectories and variants.
+    Reproduce(RunOptions),
+    /// Run a scenario file.
+    Run {
+        /// The scenario (TOML; see `kestrel scenario` for every key).
+        scenario: PathBuf,
+        #[command(flatten)]
+        options: RunOptions,
+    },
+    /// Damping-loop gains from a time constant or from poles.
+    Gains {
+        /// Time constant T (s): all roots at -1/T.
+        #[arg(long, conflicts_with = "poles")]
+        time_constant: Option<f64>,
+        /// Loop order for --time-constant (2 or 3).
+        #[arg(long, default_value_t = 3)]
+        order: u8,
+        /// Closed-loop poles, comma-separated: real (-0.2) or complex (-0.3+0.2i).
+        #[arg(long, allow_hyphen_values = true, value_delimiter = ',')]
+        poles: Option<Vec<String>>,
+    },
+    /// Print the embedded default scenario.
+    Scenario,
+}
+
+fn parse_complex(s: &str) -> Result<Complex<f64>, String> {
+    let t = s.trim();
+    let bad = || format!("cannot read pole {s:?}: write -0.2 or -0.3+0.2i");
+    if let Some(body) = t.strip_suffix('i') {
+        // Split at the last sign that is not the leading one or part of an exponent.
+        let bytes = body.as_bytes();
+        let split = (1..bytes.len()).rev().find(|&k| {
+            (bytes[k] == b'+' || bytes[k] == b'-') && !matches!(bytes[k - 1], b'e' | b'E')
+        });
+        let (re, im) = match split {
+            Some(k) => (&body[..k], &body[k..]),
+            None => ("0", body),
+        };
+        let im = match im {
+            "+" | "" => "1",
+            "-" => "-1",
+            x => x,
+        };
+        Ok(Complex::new(
+            re.parse().map_err(|_| bad())?,
+            im.parse().map_err(|_| bad())?,
+        ))
+    } else {
+        Ok(Complex::new(t.parse().map_err(|_| bad())?, 0.0))
+    }
+}
+
+enum Failure {
+    Usage(String),
+    Runtime(String),
+}
+
+fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
+    let overrides = Overrides {
+        runs: o.runs,
+        seed: o.seed,
+        threads: o.threads,
+        no_plots: o.no_plots,
+    };
+    let resolved = reproduce::resolve(scenario, &overrides)
+        .map_err(|e| Failure::Usage(format!("invalid scenario: {e}")))?;
+    let total = resolved.scenario.run.runs * resolved.trajectories.len();
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {msg:>14} [{bar:40}] {pos}/{len} runs ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let start = Instant::now();
+    let mut finished = 0usize;
+    let mut last_traj = String::new();
+    let results = reproduce::simulate(&resolved, o.threads, |traj, done, _t| {
+        if traj != last_traj {
+            if !last_traj.is_empty() {
+                finished += resolved.scenario.run.runs;
+            }
+            last_traj = traj.to_string();
+            bar.set_message(traj.to_string());
+        }
+        bar.set_position((finished + done) as u64);
+    })
+    .map_err(|e| Failure::Runtime(e.to_string()))?;
+    let sim = start.elapsed();
+    bar.finish_and_clear();
+    let out = reproduce::write(&resolved, &results, &o.out, !o.no_plots)
+        .map_err(|e: ReproduceError| Failure::Runtime(e.to_string()))?;
+    eprintln!(
+        "{} runs x {} trajectories in {:.2} s (simulation {:.2} s); results in {}",
+        resolved.scenario.run.runs,
+        resolved.trajectories.len(),
+        start.elapsed().as_secs_f64(),
+        sim.as_secs_f64(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn gains(time_constant: Option<f64>, order: u8, poles: Option<Vec<String>>) -> Result<(), Failure> {
+    let g = match (time_constant, poles) {
+        (Some(t), None) => {
+            let order = match order {
+                2 => LoopOrder::Second,
+                3 => LoopOrder::Third,
+                o => return Err(Failure::Usage(format!("--order must be 2 or 3, got {o}"))),
+            };
+            LoopGains::from_time_constant(order, t).map_err(|e| Failure::Usage(e.to_string()))?
+        }
+        (None, Some(p)) => {
+            let poles = p
+                .iter()
+                .map(|s| parse_complex(s))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(Failure::Usage)?;
+            LoopGains::from_poles(&poles).map_err(|e| Failure::Usage(e.to_string()))?
+        }
+        _ => {
+            return Err(Failure::Usage(
+                "give --time-constant T or --poles P1,P2[,P3]".into(),
+            ));
+        }
+    };
+    println!("K1 = {:.9}", g.k1);
+    println!("K2 = {:.9}", g.k2);
+    println!("K3 = {:.9}", g.k3);
+    let coeffs: Vec<String> = g
+        .characteristic_polynomial()
+        .iter()
+        .map(|c| format!("{c:.9}"))
+        .collect();
+    println!(
+        "characteristic polynomial (highest power first): [{}]",
+        coeffs.join(", ")
+    );
+    for p in g.poles() {
+        println!("pole {:+.6} {:+.6}i", p.re, p.im);
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Reproduce(o) => run_scenario(&Scenario::paper(), &o),
+        Command::Run { scenario, options } => match std::fs::read_to_string(&scenario) {
+            Err(e) => Err(Failure::Usage(format!("{}: {e}", scenario.display()))),
+            Ok(text) => match Scenario::from_toml(&text) {
+                Err(e) => Err(Failure::Usage(format!("{}: {e}", scenario.display()))),
+                Ok(sc) => run_scenario(&sc, &options),
+            },
+        },
+        Command::Gains {
+            time_constant,
+            order,
+            poles,
+        } => gains(time_constant, order, poles),
+        Command::Scenario => {
+            print!("{}", kestrel_vertical::scenario::PAPER_TOML);
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Usage(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,187 @@
+//! The Monte Carlo engine: an [`Experiment`] says what one run produces; [`run`] executes many
+//! runs in parallel and folds them into streaming statistics.
+//!
+//! Determinism: runs are processed in fixed chunks of [`CHUNK`] runs (independent of the
+//! thread count); within a chunk they execute in parallel (rayon), and their records are then
+//! folded into the accumulators strictly in run order. Every floating-point sum is therefore
+//! formed in the same order whatever the number of threads, and the result is bit-for-bit
+//! the same with 1 thread or many. Memory is `O(CHUNK × record)`, not `O(runs)`.
+
+use rayon::prelude::*;
+
+use crate::seed::SeedBank;
+use crate::stats::{Accumulator, Summary};
+
+/// Runs per chunk (fixed, so results do not depend on the thread count).
+pub const CHUNK: usize = 16;
+
+/// One output channel: an error quantity with the filter's predicted variance of it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Channel {
+    /// Short identifier (`altitude`, `velocity`).
+    pub name: String,
+    /// Unit (`m`, `m/s`).
+    pub unit: String,
+}
+
+/// The shape of an experiment's output.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Layout {
+    /// Variant identifiers.
+    pub variants: Vec<String>,
+    /// Channels recorded for every variant.
+    pub channels: Vec<Channel>,
+    /// Epoch times, s.
+    pub times: Vec<f64>,
+    /// Per variant: the NEES degrees of freedom (0 if the variant has no filter).
+    pub nees_dof: Vec<usize>,
+}
+
+impl Layout {
+    /// Number of values per (variant, channel).
+    pub fn epochs(&self) -> usize {
+        self.times.len()
+    }
+}
+
+/// What one run writes: errors, predicted variances and NEES per (variant, channel, epoch).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRecord {
+    variants: usize,
+    channels: usize,
+    epochs: usize,
+    /// `[variant][channel][epoch]` errors.
+    pub error: Vec<f64>,
+    /// `[variant][channel][epoch]` predicted variances (NaN where none).
+    pub variance: Vec<f64>,
+    /// `[variant][epoch]` NEES (NaN where none).
+    pub nees: Vec<f64>,
+}
+
+impl RunRecord {
+    /// An empty record for a layout (all NaN: an unwritten value is visible, not zero).
+    pub fn new(layout: &Layout) -> Self {
+        let (v, c, e) = (
+            layout.variants.len(),
+            layout.channels.len(),
+            layout.epochs(),
+        );
+        Self {
+            variants: v,
+            channels: c,
+            epochs: e,
+            error: vec![f64::NAN; v * c * e],
+            variance: vec![f64::NAN; v * c * e],
+            nees: vec![f64::NAN; v * e],
+        }
+    }
+    #[inline]
+    fn idx(&self, variant: usize, channel: usize, epoch: usize) -> usize {
+        debug_assert!(variant < self.variants && channel < self.channels && epoch < self.epochs);
+        (variant * self.channels + channel) * self.epochs + epoch
+    }
+    /// Records an error and its predicted variance.
+    #[inline]
+    pub fn set(&mut self, variant: usize, channel: usize, epoch: usize, error: f64, variance: f64) {
+        let i = self.idx(variant, channel, epoch);
+        self.error[i] = error;
+        self.variance[i] = variance;
+    }
+    /// Records a NEES value.
+    #[inline]
+    pub fn set_nees(&mut self, variant: usize, epoch: usize, nees: f64) {
+        self.nees[variant * self.epochs + epoch] = nees;
+    }
+    /// Dimensions `(variants, channels, epochs)`.
+    pub fn dims(&self) -> (usize, usize, usize) {
+        (self.variants, self.channels, self.epochs)
+    }
+}
+
+/// An experiment: a layout and a function computing one run.
+pub trait Experiment: Sync {
+    /// The error a run can fail with.
+    type Error: std::error::Error + Send;
+    /// The output layout (fixed for the experiment).
+    fn layout(&self) -> Layout;
+    /// Computes run `seeds.run`, writing every value of `out`.
+    fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), Self::Error>;
+}
+
+/// Monte Carlo settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// Number of runs (> 0).
+    pub runs: usize,
+    /// Master seed.
+    pub seed: u64,
+    /// Worker threads (0: rayon's default, the number of cores).
+    pub threads: usize,
+    /// Statistics windows `[start, end]` in seconds.
+    pub windows: Vec<(f64, f64)>,
+}
+
+/// Engine errors.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError<E: std::error::Error> {
+    /// A run failed.
+    #[error("run {run} failed: {source}")]
+    Run {
+        /// The run index.
+        run: usize,
+        /// The experiment's error.
+        source: E,
+    },
+    /// Bad settings.
+    #[error("invalid Monte Carlo settings: {0}")]
+    Settings(&'static str),
+    /// The thread pool could not be built.
+    #[error("thread pool: {0}")]
+    ThreadPool(String),
+}
+
+/// Runs the experiment; `progress(done, total)` is called after each chunk.
+pub fn run<X: Experiment>(
+    experiment: &X,
+    settings: &Settings,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Summary, SimError<X::Error>> {
+    if settings.runs == 0 {
+        return Err(SimError::Settings("runs must be > 0"));
+    }
+    let layout = experiment.layout();
+    let mut acc = Accumulator::new(&layout, &settings.windows);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(settings.threads)
+        .build()
+        .map_err(|e| SimError::ThreadPool(e.to_string()))?;
+    let mut start = 0;
+    while start < settings.runs {
+        let end = (start + CHUNK).min(settings.runs);
+        let records: Vec<Result<RunRecord, SimError<X::Error>>> = pool.install(|| {
+            (start..end)
+                .into_par_iter()
+                .map(|run| {
+                    let mut rec = RunRecord::new(&layout);
+                    experiment
+                        .run(
+                            SeedBank {
+                                master: settings.seed,
+                                run: run as u64,
+                            },
+                            &mut rec,
+                        )
+                        .map(|_| rec)
+                        .map_err(|source| SimError::Run { run, source })
+                })
+                .collect()
+        });
+        for rec in records {
+            acc.add(&rec?);
+        }
+        start = end;
+        progress(start, settings.runs);
+    }
+    Ok(acc.finish(layout, settings))
+}

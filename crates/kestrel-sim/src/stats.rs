@@ -1,0 +1,424 @@
+//! Streaming Monte Carlo statistics.
+//!
+//! Per (variant, channel, epoch), over `R` runs:
+//!
+//! - RMS error `sqrt(Σ_r e_r² / R)` and mean error `Σ_r e_r / R`;
+//! - the filter's predicted sigma `sqrt(Σ_r P_r / R)` (RMS of the predicted standard deviation);
+//! - ANEES `Σ_r NEES_r / R` per (variant, epoch).
+//!
+//! Per window `W` of epochs, the window mean square of run `r` is `m_r = mean_{k∈W} e_r,k²`;
+//! runs are independent, so the window RMS `sqrt(mean_r m_r)` has Monte Carlo standard error
+//! `se(m)/(2 RMS)` (delta method), with `se(m) = sd_r(m_r)/sqrt(R)`. Only sums are kept:
+//! memory does not grow with `R`.
+//!
+//! ## Consistency bands
+//!
+//! If the filter is consistent, `NEES_r,k ~ χ²(n)` independently over runs, so the per-epoch
+//! ANEES is `χ²(R n)/R` and its two-sided 95% band is `[χ²_{Rn}(0.025), χ²_{Rn}(0.975)] / R`
+//! (Bar-Shalom, Li & Kirubarajan 2001, §5.4). The *time-averaged* ANEES over a window is an
+//! average of identically distributed but time-correlated values; an average is dominated in
+//! convex order by any one of its terms (Jensen), so its spread is at most that of one epoch's
+//! ANEES, and the same band is a conservative 95% band for it, valid whatever the time
+//! correlation. The share of epochs whose ANEES lies in the per-epoch band is also reported.
+
+use kestrel_core::stats::chi_square_quantile;
+use serde::Serialize;
+
+use crate::engine::{Layout, RunRecord, Settings};
+
+/// Running sums over runs.
+#[derive(Debug, Clone)]
+pub struct Accumulator {
+    runs: usize,
+    dims: (usize, usize, usize),
+    sum_e: Vec<f64>,
+    sum_e2: Vec<f64>,
+    sum_var: Vec<f64>,
+    sum_nees: Vec<f64>,
+    windows: Vec<(usize, usize)>,
+    // [variant][channel][window]: Σ_r m_r, Σ_r m_r², Σ_r mean_k P
+    win_m: Vec<f64>,
+    win_m2: Vec<f64>,
+    win_var: Vec<f64>,
+    win_mean: Vec<f64>,
+    // [pair][channel][window]: Σ_r (m_a,r - m_b,r), Σ_r (m_a,r - m_b,r)²; pairs a < b.
+    pair_d: Vec<f64>,
+    pair_d2: Vec<f64>,
+    scratch_m: Vec<f64>,
+}
+
+fn window_indices(times: &[f64], windows: &[(f64, f64)]) -> Vec<(usize, usize)> {
+    windows
+        .iter()
+        .map(|&(a, b)| {
+            let lo = times
+                .iter()
+                .position(|&t| t >= a - 1e-9)
+                .unwrap_or(times.len());
+            let hi = times
+                .iter()
+                .rposition(|&t| t <= b + 1e-9)
+                .map_or(0, |i| i + 1);
+            (lo, hi.max(lo))
+        })
+        .collect()
+}
+
+impl Accumulator {
+    /// Empty sums for a layout and windows (seconds).
+    pub fn new(layout: &Layout, windows: &[(f64, f64)]) -> Self {
+        let (v, c, e) = (
+            layout.variants.len(),
+            layout.channels.len(),
+            layout.epochs(),
+        );
+        let w = windows.len();
+        Self {
+            runs: 0,
+            dims: (v, c, e),
+            sum_e: vec![0.0; v * c * e],
+            sum_e2: vec![0.0; v * c * e],
+            sum_var: vec![0.0; v * c * e],
+            sum_nees: vec![0.0; v * e],
+            windows: window_indices(&layout.times, windows),
+            win_m: vec![0.0; v * c * w],
+            win_m2: vec![0.0; v * c * w],
+            win_var: vec![0.0; v * c * w],
+            win_mean: vec![0.0; v * c * w],
+            pair_d: vec![0.0; v * v.saturating_sub(1) / 2 * c * w],
+            pair_d2: vec![0.0; v * v.saturating_sub(1) / 2 * c * w],
+            scratch_m: vec![0.0; v * c * w],
+        }
+    }
+
+    /// Adds one run (call in run order for bit-reproducible sums).
+    pub fn add(&mut self, rec: &RunRecord) {
+        assert_eq!(rec.dims(), self.dims, "record does not match the layout");
+        let (v, c, e) = self.dims;
+        self.runs += 1;
+        for i in 0..v * c * e {
+            let x = rec.error[i];
+            self.sum_e[i] += x;
+            self.sum_e2[i] += x * x;
+            self.sum_var[i] += rec.variance[i];
+        }
+        for i in 0..v * e {
+            self.sum_nees[i] += rec.nees[i];
+        }
+        let nw = self.windows.len();
+        for vc in 0..v * c {
+            let base = vc * e;
+            for (w, &(lo, hi)) in self.windows.iter().enumerate() {
+                let n = (hi - lo).max(1) as f64;
+                let (mut m, mut mv, mut me) = (0.0, 0.0, 0.0);
+                for k in lo..hi {
+                    let x = rec.error[base + k];
+                    m += x * x;
+                    me += x;
+                    mv += rec.variance[base + k];
+                }
+                let (m, mv, me) = (m / n, mv / n, me / n);
+                let j = vc * nw + w;
+                self.win_m[j] += m;
+                self.win_m2[j] += m * m;
+                self.win_var[j] += mv;
+                self.win_mean[j] += me;
+                self.scratch_m[j] = m;
+            }
+        }
+        // Paired differences of the window mean squares (same run, same random numbers).
+        let mut p = 0;
+        for a in 0..v {
+            for b in a + 1..v {
+                for ci in 0..c {
+                    for w in 0..nw {
+                        let d = self.scratch_m[(a * c + ci) * nw + w]
+                            - self.scratch_m[(b * c + ci) * nw + w];
+                        let j = (p * c + ci) * nw + w;
+                        self.pair_d[j] += d;
+                        self.pair_d2[j] += d * d;
+                    }
+                }
+                p += 1;
+            }
+        }
+    }
+
+    /// Turns the sums into a [`Summary`].
+    pub fn finish(self, layout: Layout, settings: &Settings) -> Summary {
+        let (v, c, e) = self.dims;
+        let r = self.runs as f64;
+        let mut series = Vec::with_capacity(v);
+        let mut window_stats = Vec::new();
+        let mut consistency = Vec::new();
+        let nw = self.windows.len();
+        for vi in 0..v {
+            let mut channels = Vec::with_capacity(c);
+            for ci in 0..c {
+                let base = (vi * c + ci) * e;
+                let rms = (0..e).map(|k| (self.sum_e2[base + k] / r).sqrt()).collect();
+                let mean = (0..e).map(|k| self.sum_e[base + k] / r).collect();
+                let sigma = (0..e)
+                    .map(|k| (self.sum_var[base + k] / r).sqrt())
+                    .collect();
+                channels.push(ChannelSeries {
+                    channel: layout.channels[ci].name.clone(),
+                    rms,
+                    mean,
+                    sigma,
+                });
+                for (w, &(lo, hi)) in self.windows.iter().enumerate() {
+                    let j = (vi * c + ci) * nw + w;
+                    let ms = self.win_m[j] / r;
+                    let var_m = if self.runs > 1 {
+                        ((self.win_m2[j] - r * ms * ms) / (r - 1.0)).max(0.0)
+                    } else {
+                        f64::NAN
+                    };
+                    let rms = ms.sqrt();
+                    let rms_se = if rms > 0.0 {
+                        (var_m / r).sqrt() / (2.0 * rms)
+                    } else {
+                        0.0
+                    };
+                    window_stats.push(WindowStat {
+                        variant: layout.variants[vi].clone(),
+                        channel: layout.channels[ci].name.clone(),
+                        start: settings.windows[w].0,
+                        end: settings.windows[w].1,
+                        epochs: hi - lo,
+                        rms,
+                        rms_se,
+                        predicted_sigma: (self.win_var[j] / r).sqrt(),
+                        mean: self.win_mean[j] / r,
+                    });
+                }
+            }
+            let dof = layout.nees_dof[vi];
+            let anees: Vec<f64> = (0..e).map(|k| self.sum_nees[vi * e + k] / r).collect();
+            if dof > 0 {
+                let n = (dof * self.runs) as f64;
+                let lo_b = chi_square_quantile(n, 0.025)
+                    .map(|q| q / r)
+                    .unwrap_or(f64::NAN);
+                let hi_b = chi_square_quantile(n, 0.975)
+                    .map(|q| q / r)
+                    .unwrap_or(f64::NAN);
+                for (w, &(lo, hi)) in self.windows.iter().enumerate() {
+                    let vals = &anees[lo..hi];
+                    let mean = vals.iter().sum::<f64>() / vals.len().max(1) as f64;
+                    let inside = vals.iter().filter(|&&a| a >= lo_b && a <= hi_b).count();
+                    consistency.push(ConsistencyStat {
+                        variant: layout.variants[vi].clone(),
+                        start: settings.windows[w].0,
+                        end: settings.windows[w].1,
+                        dof,
+                        time_averaged_anees: mean,
+                        band: (lo_b, hi_b),
+                        inside: mean >= lo_b && mean <= hi_b,
+                        share_of_epochs_in_band: inside as f64 / vals.len().max(1) as f64,
+                    });
+                }
+            }
+            series.push(VariantSeries {
+                variant: layout.variants[vi].clone(),
+                channels,
+                anees,
+            });
+        }
+        let mut paired = Vec::new();
+        let mut p = 0;
+        for a in 0..v {
+            for b in a + 1..v {
+                for ci in 0..c {
+                    for w in 0..nw {
+                        let j = (p * c + ci) * nw + w;
+                        let md = self.pair_d[j] / r;
+                        let var = if self.runs > 1 {
+                            ((self.pair_d2[j] - r * md * md) / (r - 1.0)).max(0.0)
+                        } else {
+                            f64::NAN
+                        };
+                        paired.push(PairedStat {
+                            a: layout.variants[a].clone(),
+                            b: layout.variants[b].clone(),
+                            channel: layout.channels[ci].name.clone(),
+                            start: settings.windows[w].0,
+                            end: settings.windows[w].1,
+                            ms_difference: md,
+                            ms_difference_se: (var / r).sqrt(),
+                        });
+                    }
+                }
+                p += 1;
+            }
+        }
+        Summary {
+            runs: self.runs,
+            seed: settings.seed,
+            windows: settings.windows.clone(),
+            layout,
+            series,
+            window_stats,
+            consistency,
+            paired,
+        }
+    }
+}
+
+/// Per-epoch series of one channel of one variant.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChannelSeries {
+    /// Channel name.
+    pub channel: String,
+    /// RMS error per epoch.
+    pub rms: Vec<f64>,
+    /// Mean error per epoch.
+    pub mean: Vec<f64>,
+    /// Predicted sigma per epoch (`sqrt` of the mean predicted variance).
+    pub sigma: Vec<f64>,
+}
+
+/// Per-epoch series of one variant.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantSeries {
+    /// Variant identifier.
+    pub variant: String,
+    /// One entry per channel.
+    pub channels: Vec<ChannelSeries>,
+    /// ANEES per epoch (NaN if the variant has no filter).
+    pub anees: Vec<f64>,
+}
+
+/// Window statistics of one (variant, channel).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WindowStat {
+    /// Variant.
+    pub variant: String,
+    /// Channel.
+    pub channel: String,
+    /// Window start, s.
+    pub start: f64,
+    /// Window end, s.
+    pub end: f64,
+    /// Epochs in the window.
+    pub epochs: usize,
+    /// Window RMS error.
+    pub rms: f64,
+    /// Its Monte Carlo standard error.
+    pub rms_se: f64,
+    /// The filter's predicted sigma over the window (RMS).
+    pub predicted_sigma: f64,
+    /// Window mean error (bias).
+    pub mean: f64,
+}
+
+/// NEES consistency of one variant over one window.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConsistencyStat {
+    /// Variant.
+    pub variant: String,
+    /// Window start, s.
+    pub start: f64,
+    /// Window end, s.
+    pub end: f64,
+    /// State dimension.
+    pub dof: usize,
+    /// Time-averaged ANEES over the window.
+    pub time_averaged_anees: f64,
+    /// Two-sided 95% band (per-epoch χ² band, conservative for the time average).
+    pub band: (f64, f64),
+    /// Whether the time-averaged ANEES lies in the band.
+    pub inside: bool,
+    /// Share of the window's epochs whose ANEES lies in the band.
+    pub share_of_epochs_in_band: f64,
+}
+
+/// A paired comparison of two variants over one window: the mean over runs of the difference
+/// of their window mean squares, `mean_r (m_a,r - m_b,r)`, and its standard error. Because
+/// both variants of a run see the same random numbers, this SE is much smaller than the
+/// unpaired one (the run-to-run variation cancels).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairedStat {
+    /// First variant.
+    pub a: String,
+    /// Second variant.
+    pub b: String,
+    /// Channel.
+    pub channel: String,
+    /// Window start, s.
+    pub start: f64,
+    /// Window end, s.
+    pub end: f64,
+    /// `mean_r (m_a,r - m_b,r)` (units²).
+    pub ms_difference: f64,
+    /// Its standard error.
+    pub ms_difference_se: f64,
+}
+
+impl PairedStat {
+    /// `z = difference / SE` (positive: `a` has the larger error).
+    pub fn z(&self) -> f64 {
+        self.ms_difference / self.ms_difference_se
+    }
+}
+
+/// The result of a Monte Carlo experiment.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Runs.
+    pub runs: usize,
+    /// Master seed.
+    pub seed: u64,
+    /// Windows, s.
+    pub windows: Vec<(f64, f64)>,
+    /// The layout.
+    #[serde(skip)]
+    pub layout: Layout,
+    /// Per-epoch series (written to CSV, not JSON).
+    #[serde(skip)]
+    pub series: Vec<VariantSeries>,
+    /// Window statistics.
+    pub window_stats: Vec<WindowStat>,
+    /// Consistency statistics.
+    pub consistency: Vec<ConsistencyStat>,
+    /// Paired window comparisons of every pair of variants.
+    pub paired: Vec<PairedStat>,
+}
+
+impl Summary {
+    /// The window statistic of `(variant, channel)` over window index `w`.
+    pub fn window(&self, variant: &str, channel: &str, w: usize) -> Option<&WindowStat> {
+        self.window_stats
+            .iter()
+            .filter(|s| s.variant == variant && s.channel == channel)
+            .nth(w)
+    }
+    /// The paired comparison of `a` against `b` (either order; the sign follows `a - b`).
+    pub fn paired(&self, a: &str, b: &str, channel: &str, w: usize) -> Option<PairedStat> {
+        let find = |x: &str, y: &str| {
+            self.paired
+                .iter()
+                .filter(|p| p.a == x && p.b == y && p.channel == channel)
+                .nth(w)
+                .cloned()
+        };
+        find(a, b).or_else(|| {
+            find(b, a).map(|p| PairedStat {
+                a: p.b,
+                b: p.a,
+                ms_difference: -p.ms_difference,
+                ..p
+            })
+        })
+    }
+    /// The per-epoch series of `(variant, channel)`.
+    pub fn series(&self, variant: &str, channel: &str) -> Option<&ChannelSeries> {
+        self.series
+            .iter()
+            .find(|s| s.variant == variant)?
+            .channels
+            .iter()
+            .find(|c| c.channel == channel)
+    }
+}

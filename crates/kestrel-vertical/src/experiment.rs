@@ -1,0 +1,427 @@
+//! The vertical-channel Monte Carlo experiment for one trajectory.
+//!
+//! One run: draw the initial errors and the sensor noise once (streams per noise source, see
+//! [`kestrel_sim::seed`]), then fly every variant through the *same* sensor data. Each output
+//! epoch (the baro epochs, `t_j = j Δt_B`) records per variant the altitude and vertical-velocity
+//! errors of its navigation output, the filter's predicted variances of them, and the NEES of
+//! the filter's full error state against the simulation's truth.
+//!
+//! Order of operations at a baro epoch `t_j` (after integrating the INS/loop to `t_j`):
+//! filter predict (`Φ` at the loop height of `t_{j-1}` for the proposed filter); for the
+//! conventional filter the baro update, then the GPS update at GPS epochs, then the INS
+//! reset (feedback); for the proposed filter the GPS update, the loop and baro-correction
+//! reset (feedback), then the baro sample into the loop; then recording.
+
+use kestrel_core::noise::{ScalarProcess, white};
+use kestrel_core::{DiscreteStep, Discretiser, VanLoan};
+use kestrel_filter::{AnyFilter, FilterError, KalmanFilter, UpdateMode};
+use kestrel_ins::channel::{DampingLoop, VerticalChannel};
+use kestrel_ins::constants::gravity;
+use kestrel_ins::conventional::{BaroMeasurement, ConventionalModel, GpsMeasurement};
+use kestrel_ins::proposed::{AffineStep, ProposedModel};
+use kestrel_ins::trajectory::{Trajectory, TruthSamples};
+use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank};
+use nalgebra::{Cholesky, SMatrix, SVector, Vector1};
+
+use crate::scenario::Resolved;
+use crate::variant::Variant;
+
+/// Noise-source stream identifiers (see [`kestrel_sim::seed`]).
+pub mod stream {
+    /// Initial INS/loop errors and the baro bias and scale factor.
+    pub const INITIAL: u64 = 1;
+    /// Baro white noise and bias driving noise.
+    pub const BARO: u64 = 2;
+    /// GPS noise.
+    pub const GPS: u64 = 3;
+    /// Accelerometer noise and bias.
+    pub const ACCEL: u64 = 4;
+}
+
+/// Errors of a run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// A filter step failed (a typed numerical failure; the run is reported, not hidden).
+    #[error("{variant}: filter failed at t = {time} s: {source}")]
+    Filter {
+        /// Variant id.
+        variant: &'static str,
+        /// Time, s.
+        time: f64,
+        /// The filter error.
+        source: FilterError,
+    },
+    /// Setting up the models failed.
+    #[error("model setup: {0}")]
+    Setup(String),
+}
+
+/// The sensor data of one run, shared by every variant.
+#[derive(Debug, Clone)]
+pub struct SensorData {
+    /// Measured specific force per INS step.
+    pub f: Vec<f64>,
+    /// Baro measurements at baro epochs `0..=J`.
+    pub baro: Vec<f64>,
+    /// True baro bias at baro epochs.
+    pub bias: Vec<f64>,
+    /// True baro scale factor.
+    pub scale: f64,
+    /// GPS measurements at GPS epochs.
+    pub gps: Vec<f64>,
+    /// Accelerometer bias.
+    pub accel_bias: f64,
+    /// Initial errors `(δh, δV, δa)`.
+    pub initial: [f64; 3],
+}
+
+/// The experiment for one trajectory.
+#[derive(Debug, Clone)]
+pub struct VerticalExperiment {
+    /// The resolved scenario.
+    pub resolved: Resolved,
+    /// The trajectory.
+    pub trajectory: Trajectory,
+    /// The truth on the INS grid.
+    pub truth: TruthSamples,
+    conv_step: DiscreteStep<f64, 4>,
+    prop_step: AffineStep<f64>,
+    p0_conv: SMatrix<f64, 4, 4>,
+    p0_prop: SMatrix<f64, 5, 5>,
+    /// When false, every noise and initial error is zero (for the noiseless check).
+    pub noisy: bool,
+}
+
+impl VerticalExperiment {
+    /// Builds the experiment for trajectory `index` of the scenario.
+    pub fn new(resolved: &Resolved, index: usize) -> Result<Self, RunError> {
+        let sc = &resolved.scenario;
+        let trajectory = resolved.trajectories[index].clone();
+        let steps = resolved.baro_epochs * resolved.ins_per_baro;
+        let truth = trajectory
+            .sample(resolved.ins_dt(), steps)
+            .map_err(|e| RunError::Setup(e.to_string()))?;
+        let bdt = resolved.baro_dt();
+        let conv = ConventionalModel::new(&sc.baro, &sc.accel);
+        let conv_step = VanLoan
+            .discretise_model(&conv, &(), bdt)
+            .map_err(|e| RunError::Setup(e.to_string()))?
+            .step;
+        let prop = ProposedModel::new(resolved.gains, &sc.baro, &sc.accel, bdt);
+        let prop_step = prop
+            .affine_step(bdt)
+            .map_err(|e| RunError::Setup(e.to_string()))?;
+        let i = &sc.initial;
+        let p0_conv = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(
+            i.height_sigma.powi(2),
+            i.velocity_sigma.powi(2),
+            sc.baro.bias_initial_sigma.powi(2),
+            sc.baro.scale_sigma.powi(2),
+        ));
+        let p0_prop = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::<f64, 5>::from_row_slice(&[
+            i.height_sigma.powi(2),
+            i.velocity_sigma.powi(2),
+            i.compensator_sigma.powi(2) + sc.accel.bias_sigma.powi(2),
+            sc.baro.bias_initial_sigma.powi(2),
+            sc.baro.scale_sigma.powi(2),
+        ]));
+        Ok(Self {
+            resolved: resolved.clone(),
+            trajectory,
+            truth,
+            conv_step,
+            prop_step,
+            p0_conv,
+            p0_prop,
+            noisy: true,
+        })
+    }
+
+    /// Output epoch times, s.
+    pub fn times(&self) -> Vec<f64> {
+        (0..=self.resolved.baro_epochs)
+            .map(|j| j as f64 * self.resolved.baro_dt())
+            .collect()
+    }
+
+    /// True height at the output epochs.
+    pub fn true_heights(&self) -> Vec<f64> {
+        (0..=self.resolved.baro_epochs)
+            .map(|j| self.truth.h[j * self.resolved.ins_per_baro])
+            .collect()
+    }
+
+    /// Simulates the sensors of one run.
+    pub fn sensors(&self, seeds: SeedBank) -> SensorData {
+        let sc = &self.resolved.scenario;
+        let r = &self.resolved;
+        let k = if self.noisy { 1.0 } else { 0.0 };
+        let mut rng = seeds.rng(stream::INITIAL);
+        let initial = [
+            k * white(sc.initial.height_sigma, &mut rng),
+            k * white(sc.initial.velocity_sigma, &mut rng),
+            k * white(sc.initial.compensator_sigma, &mut rng),
+        ];
+        let mut baro_state = sc.baro.draw(&mut rng);
+        baro_state.bias *= k;
+        baro_state.scale *= k;
+
+        let mut rng = seeds.rng(stream::ACCEL);
+        let accel_bias = k * white(sc.accel.bias_sigma, &mut rng);
+        let dt = r.ins_dt();
+        let s_acc = k * sc.accel.sample_sigma(dt);
+        let f = (0..self.truth.a.len())
+            .map(|i| {
+                self.truth.a[i] + gravity(self.truth.h[i]) + accel_bias + white(s_acc, &mut rng)
+            })
+            .collect();
+
+        let mut rng = seeds.rng(stream::BARO);
+        let process = sc.baro.bias_process();
+        let bdt = r.baro_dt();
+        let mut baro = Vec::with_capacity(r.baro_epochs + 1);
+        let mut bias = Vec::with_capacity(r.baro_epochs + 1);
+        for j in 0..=r.baro_epochs {
+            if j > 0 {
+                let b = process.step(baro_state.bias, bdt, &mut rng);
+                baro_state.bias = if self.noisy { b } else { 0.0 };
+            }
+            let h = self.truth.h[j * r.ins_per_baro];
+            bias.push(baro_state.bias);
+            baro.push(
+                h + baro_state.bias
+                    + baro_state.scale * h
+                    + k * white(sc.baro.noise_sigma, &mut rng),
+            );
+        }
+        let mut rng = seeds.rng(stream::GPS);
+        let gps = (0..=r.baro_epochs / r.baro_per_gps)
+            .map(|g| {
+                self.truth.h[g * r.baro_per_gps * r.ins_per_baro]
+                    + k * white(sc.gps.noise_sigma, &mut rng)
+            })
+            .collect();
+        SensorData {
+            f,
+            baro,
+            bias,
+            scale: baro_state.scale,
+            gps,
+            accel_bias,
+            initial,
+        }
+    }
+
+    fn filter<const N: usize>(
+        &self,
+        p0: SMatrix<f64, N, N>,
+    ) -> Result<AnyFilter<f64, N>, RunError> {
+        AnyFilter::new(
+            self.resolved.form,
+            SVector::zeros(),
+            p0,
+            UpdateMode::Sequential,
+        )
+        .map_err(|e| RunError::Setup(e.to_string()))
+    }
+
+    fn run_conventional(
+        &self,
+        v: usize,
+        variant: Variant,
+        s: &SensorData,
+        out: &mut RunRecord,
+    ) -> Result<(), RunError> {
+        let r = &self.resolved;
+        let sc = &r.scenario;
+        let feedback = variant == Variant::ConventionalFeedback;
+        let (dt, bdt) = (r.ins_dt(), r.baro_dt());
+        let mut ins = VerticalChannel {
+            h: self.truth.h[0] + s.initial[0],
+            v: self.truth.v[0] + s.initial[1],
+        };
+        let mut kf = self.filter(self.p0_conv)?;
+        let baro_m = BaroMeasurement::new(&sc.baro);
+        let gps_m = GpsMeasurement::new(&sc.gps);
+        let fail = |time: f64| {
+            move |source| RunError::Filter {
+                variant: variant.id(),
+                time,
+                source,
+            }
+        };
+        for j in 0..=r.baro_epochs {
+            let t = j as f64 * bdt;
+            if j > 0 {
+                for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
+                    ins.step(s.f[i], 0.0, 0.0, dt);
+                }
+                kf.predict(&self.conv_step).map_err(fail(t))?;
+            }
+            kf.update(&baro_m, &ins.h, &Vector1::new(ins.h - s.baro[j]), None)
+                .map_err(fail(t))?;
+            if j % r.baro_per_gps == 0 {
+                kf.update(
+                    &gps_m,
+                    &(),
+                    &Vector1::new(ins.h - s.gps[j / r.baro_per_gps]),
+                    None,
+                )
+                .map_err(fail(t))?;
+            }
+            if feedback {
+                let c = kf.reset(&[0, 1]).map_err(fail(t))?;
+                ins.h -= c[0];
+                ins.v -= c[1];
+            }
+            let x = *kf.state();
+            let p = kf.covariance();
+            let k = j * r.ins_per_baro;
+            let (h_out, v_out) = (ins.h - x[0], ins.v - x[1]);
+            out.set(v, 0, j, h_out - self.truth.h[k], p[(0, 0)]);
+            out.set(v, 1, j, v_out - self.truth.v[k], p[(1, 1)]);
+            let truth = SVector::<f64, 4>::new(
+                ins.h - self.truth.h[k],
+                ins.v - self.truth.v[k],
+                s.bias[j],
+                s.scale,
+            );
+            out.set_nees(v, j, nees(&(truth - x), &p));
+        }
+        Ok(())
+    }
+
+    fn run_loop(
+        &self,
+        v: usize,
+        variant: Variant,
+        s: &SensorData,
+        out: &mut RunRecord,
+    ) -> Result<(), RunError> {
+        let r = &self.resolved;
+        let sc = &r.scenario;
+        let (dt, bdt) = (r.ins_dt(), r.baro_dt());
+        let mut lp = DampingLoop::new(
+            r.gains,
+            self.truth.h[0] + s.initial[0],
+            self.truth.v[0] + s.initial[1],
+            s.accel_bias + s.initial[2],
+            sc.run.baro_hold,
+        );
+        let filtered = variant != Variant::BaroLoop;
+        let feedback = variant == Variant::ProposedFeedback;
+        let mut kf = self.filter(self.p0_prop)?;
+        let gps_m = GpsMeasurement::new(&sc.gps);
+        let decay = sc.baro.bias_process().phi(bdt);
+        let (mut b_c, mut s_c) = (0.0, 0.0);
+        let fail = |time: f64| {
+            move |source| RunError::Filter {
+                variant: variant.id(),
+                time,
+                source,
+            }
+        };
+        for j in 0..=r.baro_epochs {
+            let t = j as f64 * bdt;
+            if j > 0 {
+                let h_lin = lp.channel.h;
+                for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
+                    lp.step(s.f[i], dt);
+                }
+                if filtered {
+                    kf.predict(&self.prop_step.at(h_lin)).map_err(fail(t))?;
+                }
+                b_c *= decay;
+            }
+            if filtered && j % r.baro_per_gps == 0 {
+                kf.update(
+                    &gps_m,
+                    &(),
+                    &Vector1::new(lp.channel.h - s.gps[j / r.baro_per_gps]),
+                    None,
+                )
+                .map_err(fail(t))?;
+                if feedback {
+                    let c = kf.reset(&[0, 1, 2, 3, 4]).map_err(fail(t))?;
+                    lp.correct(c[0], c[1], c[2]);
+                    b_c += c[3];
+                    s_c += c[4];
+                }
+            }
+            lp.baro(s.baro[j] - b_c - s_c * lp.channel.h);
+            let k = j * r.ins_per_baro;
+            if filtered {
+                let x = *kf.state();
+                let p = kf.covariance();
+                out.set(v, 0, j, lp.channel.h - x[0] - self.truth.h[k], p[(0, 0)]);
+                out.set(v, 1, j, lp.channel.v - x[1] - self.truth.v[k], p[(1, 1)]);
+                let truth = SVector::<f64, 5>::from_row_slice(&[
+                    lp.channel.h - self.truth.h[k],
+                    lp.channel.v - self.truth.v[k],
+                    lp.a - s.accel_bias,
+                    s.bias[j] - b_c,
+                    s.scale - s_c,
+                ]);
+                out.set_nees(v, j, nees(&(truth - x), &p));
+            } else {
+                out.set(v, 0, j, lp.channel.h - self.truth.h[k], f64::NAN);
+                out.set(v, 1, j, lp.channel.v - self.truth.v[k], f64::NAN);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `e^T P^{-1} e` by Cholesky (NaN if `P` is not positive definite: visible, not hidden).
+fn nees<const N: usize>(e: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> f64 {
+    match Cholesky::new(*p) {
+        Some(ch) => e.dot(&ch.solve(e)),
+        None => f64::NAN,
+    }
+}
+
+impl Experiment for VerticalExperiment {
+    type Error = RunError;
+
+    fn layout(&self) -> Layout {
+        Layout {
+            variants: self
+                .resolved
+                .variants
+                .iter()
+                .map(|v| v.id().to_string())
+                .collect(),
+            channels: vec![
+                Channel {
+                    name: "altitude".into(),
+                    unit: "m".into(),
+                },
+                Channel {
+                    name: "velocity".into(),
+                    unit: "m/s".into(),
+                },
+            ],
+            times: self.times(),
+            nees_dof: self
+                .resolved
+                .variants
+                .iter()
+                .map(|v| v.nees_dof())
+                .collect(),
+        }
+    }
+
+    fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), RunError> {
+        let s = self.sensors(seeds);
+        for (v, &variant) in self.resolved.variants.iter().enumerate() {
+            match variant {
+                Variant::ConventionalFeedback | Variant::ConventionalFeedforward => {
+                    self.run_conventional(v, variant, &s, out)?
+                }
+                _ => self.run_loop(v, variant, &s, out)?,
+            }
+        }
+        Ok(())
+    }
+}

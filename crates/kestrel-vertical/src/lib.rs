@@ -1,0 +1,18 @@
+//! # kestrel-vertical
+//!
+//! The study of Seo, Lee & Park (IFAC 2004) on kestrel: the paper's mechanizations with
+//! feedforward and feedback compensation ([`variant`]), the Monte Carlo experiment over a
+//! trajectory ([`experiment`]), scenario files ([`scenario`]), and the reproduction with its
+//! outputs and the claim-by-claim report ([`reproduce`], [`report`]).
+//!
+//! This crate exists because a mechanization needs both a model (`kestrel-ins`) and a
+//! numerical form (`kestrel-filter`), while the models must not depend on the forms.
+
+pub mod experiment;
+pub mod report;
+pub mod reproduce;
+pub mod scenario;
+pub mod variant;
+
+pub use scenario::{Scenario, ScenarioError};
+pub use variant::Variant;

@@ -1,0 +1,324 @@
+//! The claim-by-claim report: each claim of the paper's §5.5 tested against our numbers.
+//!
+//! A difference counts as significant when the paired Monte Carlo z-score
+//! `|mean_r(m_a - m_b)| / se` exceeds 2 (about 95% two-sided): both variants of a run see the
+//! same random numbers, so the paired SE is the right yardstick.
+
+use serde::Serialize;
+
+use crate::reproduce::TrajectoryResult;
+use crate::scenario::Resolved;
+
+/// z-score above which a paired difference is called significant.
+pub const Z: f64 = 2.0;
+
+/// One claim with its evidence and verdict.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Claim {
+    /// `i` … `v`.
+    pub id: &'static str,
+    /// The paper's statement.
+    pub statement: &'static str,
+    /// Our numbers, one line each.
+    pub evidence: Vec<String>,
+    /// holds / holds only against … / not reproduced / not evaluated.
+    pub verdict: String,
+}
+
+const CF: &str = "conventional-feedback";
+const CFF: &str = "conventional-feedforward";
+const PF: &str = "proposed-feedforward";
+const PB: &str = "proposed-feedback";
+
+/// `(a - b)` window comparison line and its sign: +1 a worse, -1 a better, 0 not significant.
+fn compare(r: &TrajectoryResult, a: &str, b: &str, ch: &str, w: usize) -> Option<(i32, String)> {
+    let sa = r.summary.window(a, ch, w)?;
+    let sb = r.summary.window(b, ch, w)?;
+    let p = r.summary.paired(a, b, ch, w)?;
+    let z = p.z();
+    let sign = if z > Z {
+        1
+    } else if z < -Z {
+        -1
+    } else {
+        0
+    };
+    Some((
+        sign,
+        format!(
+            "{}: {ch} RMS [{:.0}, {:.0}] s: {a} {:.3} ± {:.3} vs {b} {:.3} ± {:.3} (paired z = {:+.1})",
+            r.name, sa.start, sa.end, sa.rms, sa.rms_se, sb.rms, sb.rms_se, z
+        ),
+    ))
+}
+
+/// First time after which `a`'s RMS stays below `b`'s for at least 30 s (the convergence
+/// crossing), if any.
+fn crossing(r: &TrajectoryResult, a: &str, b: &str, ch: &str) -> Option<f64> {
+    let sa = r.summary.series(a, ch)?;
+    let sb = r.summary.series(b, ch)?;
+    let dt = r.times.get(1).map_or(1.0, |t1| t1 - r.times[0]);
+    let hold = (30.0 / dt).round() as usize;
+    let n = r.times.len();
+    (0..n.saturating_sub(hold))
+        .find(|&k| (k..k + hold).all(|i| sa.rms[i] < sb.rms[i]))
+        .map(|k| r.times[k])
+}
+
+/// Pearson correlation of `x` and `y`.
+fn pearson(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+        syy += (b - my) * (b - my);
+    }
+    sxy / (sxx * syy).sqrt()
+}
+
+/// The verdict for "every proposed variant compares as `want` against each conventional one".
+/// Per conventional variant: on every trajectory (holds), on some (named), or on none.
+fn verdict_against(
+    results: &[TrajectoryResult],
+    props: &[&str],
+    convs: &[&str],
+    want: i32,
+    ch: &str,
+    w: usize,
+    ev: &mut Vec<String>,
+) -> String {
+    let mut parts = Vec::new();
+    let mut full = Vec::new();
+    let mut evaluated = 0;
+    for c in convs {
+        let mut on = Vec::new();
+        let mut seen = 0;
+        for r in results {
+            let mut all = true;
+            let mut any = false;
+            for p in props {
+                if let Some((s, line)) = compare(r, p, c, ch, w) {
+                    any = true;
+                    all &= s == want;
+                    ev.push(line);
+                }
+            }
+            if any {
+                seen += 1;
+                if all {
+                    on.push(r.name.clone());
+                }
+            }
+        }
+        if seen == 0 {
+            continue;
+        }
+        evaluated += 1;
+        if on.len() == seen {
+            full.push(c.to_string());
+        } else if !on.is_empty() {
+            parts.push(format!("against {c} on {} only", on.join(", ")));
+        }
+    }
+    if evaluated == 0 {
+        "not evaluated (variants missing)".into()
+    } else if full.len() == evaluated {
+        "holds".into()
+    } else if full.is_empty() && parts.is_empty() {
+        "not reproduced".into()
+    } else {
+        let mut v: Vec<String> = full.iter().map(|c| format!("against {c}")).collect();
+        v.extend(parts);
+        format!("holds only {}", v.join("; "))
+    }
+}
+
+/// Evaluates claims (i)–(v) from the results (windows 0 and 1 are "before" and "after"
+/// convergence).
+pub fn evaluate(results: &[TrajectoryResult]) -> Vec<Claim> {
+    let props = [PF, PB];
+    let convs = [CF, CFF];
+    let mut claims = Vec::new();
+
+    let mut ev = Vec::new();
+    let v = verdict_against(results, &props, &convs, 1, "altitude", 0, &mut ev);
+    for r in results {
+        for p in props {
+            for c in convs {
+                if let Some(t) = crossing(r, p, c, "altitude") {
+                    ev.push(format!(
+                        "{}: {p} altitude RMS stays below {c} from t = {t:.1} s",
+                        r.name
+                    ));
+                } else if r.summary.series(p, "altitude").is_some()
+                    && r.summary.series(c, "altitude").is_some()
+                {
+                    ev.push(format!(
+                        "{}: {p} altitude RMS never stays below {c} for 30 s",
+                        r.name
+                    ));
+                }
+            }
+        }
+    }
+    claims.push(Claim {
+        id: "i",
+        statement: "The proposed scheme converges more slowly and is worse for the first 50-90 s.",
+        evidence: ev,
+        verdict: v,
+    });
+
+    let mut ev = Vec::new();
+    let v = verdict_against(results, &props, &convs, -1, "altitude", 1, &mut ev);
+    claims.push(Claim { id: "ii", statement: "After convergence the proposed scheme gives lower altitude error than the conventional filter.", evidence: ev, verdict: v });
+
+    let mut ev = Vec::new();
+    let v0 = verdict_against(results, &props, &convs, 1, "velocity", 0, &mut ev);
+    let v1 = verdict_against(results, &props, &convs, 1, "velocity", 1, &mut ev);
+    let v = if v0 == v1 {
+        v0
+    } else {
+        format!("before convergence: {v0}; after: {v1}")
+    };
+    claims.push(Claim { id: "iii", statement: "The proposed scheme's vertical-velocity error is larger, before and after convergence.", evidence: ev, verdict: v });
+
+    let mut ev = Vec::new();
+    let mut signs = Vec::new();
+    for r in results {
+        for (ff, fb) in [(PF, PB), (CFF, CF)] {
+            if let Some((s, line)) = compare(r, ff, fb, "altitude", 1) {
+                signs.push((ff, s));
+                ev.push(line);
+            }
+        }
+    }
+    let prop_signs: Vec<i32> = signs
+        .iter()
+        .filter(|(f, _)| *f == PF)
+        .map(|(_, s)| *s)
+        .collect();
+    let v = if prop_signs.is_empty() {
+        "not evaluated (variants missing)".to_string()
+    } else if prop_signs.iter().all(|&s| s == -1) {
+        "holds".into()
+    } else if prop_signs.iter().all(|&s| s == 0) {
+        "not reproduced: feedforward and feedback are statistically indistinguishable".into()
+    } else if prop_signs.iter().any(|&s| s == -1) {
+        "holds on some trajectories only".into()
+    } else {
+        "not reproduced".into()
+    };
+    claims.push(Claim {
+        id: "iv",
+        statement: "For height, feedforward compensation is superior to feedback.",
+        evidence: ev,
+        verdict: v,
+    });
+
+    let mut ev = Vec::new();
+    let mut ok = Vec::new();
+    for r in results {
+        let hspan = r.height.iter().copied().fold(f64::MIN, f64::max)
+            - r.height.iter().copied().fold(f64::MAX, f64::min);
+        if hspan < 1.0 {
+            continue;
+        }
+        let k0 = r.times.iter().position(|&t| t >= 100.0).unwrap_or(0);
+        for (var, want) in [(PF, 1.0), (PB, -1.0)] {
+            if let Some(s) = r.summary.series(var, "altitude") {
+                let rho = pearson(&s.rms[k0..], &r.height[k0..]);
+                ok.push(rho * want > 0.3);
+                ev.push(format!("{}: correlation of {var} altitude RMS with height (t >= 100 s): {rho:+.2} (paper: {})", r.name, if want > 0.0 { "positive" } else { "negative" }));
+            }
+        }
+    }
+    let v = if ok.is_empty() {
+        "not evaluated (no height change)".to_string()
+    } else if ok.iter().all(|&b| b) {
+        "holds".into()
+    } else if ok.iter().any(|&b| b) {
+        "holds in part".into()
+    } else {
+        "not reproduced".into()
+    };
+    claims.push(Claim { id: "v", statement: "The altitude error depends on the height: growing with it in feedforward, the opposite in feedback.", evidence: ev, verdict: v });
+    claims
+}
+
+/// The Markdown summary.
+pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Claim]) -> String {
+    let sc = &resolved.scenario;
+    let mut s = String::new();
+    s.push_str("# kestrel: vertical-channel Monte Carlo summary\n\n");
+    s.push_str(&format!(
+        "{} runs per trajectory, seed {}, numerical form `{}`, loop gains K1 = {:.6}, K2 = {:.6}, K3 = {:.6}.\n\n",
+        sc.run.runs, sc.run.seed, resolved.form.id(), resolved.gains.k1, resolved.gains.k2, resolved.gains.k3
+    ));
+    s.push_str("Window RMS ± Monte Carlo standard error; σ is the filter's predicted sigma over the window; ANEES is time-averaged with its 95% band.\n\n");
+    for r in results {
+        s.push_str(&format!("## {}\n\n", r.name));
+        let ws = &r.summary.windows;
+        s.push_str("| variant |");
+        for ch in ["altitude [m]", "velocity [m/s]"] {
+            for w in ws {
+                s.push_str(&format!(" {ch} {:.0}-{:.0} s |", w.0, w.1));
+            }
+        }
+        for w in ws {
+            s.push_str(&format!(" ANEES {:.0}-{:.0} s |", w.0, w.1));
+        }
+        s.push('\n');
+        s.push_str(&"|---".repeat(1 + 3 * ws.len()));
+        s.push_str("|\n");
+        for v in &resolved.variants {
+            let id = v.id();
+            s.push_str(&format!("| {id} |"));
+            for ch in ["altitude", "velocity"] {
+                for w in 0..ws.len() {
+                    match r.summary.window(id, ch, w) {
+                        Some(x) if x.predicted_sigma.is_finite() => s.push_str(&format!(
+                            " {:.3} ± {:.3} (σ {:.3}) |",
+                            x.rms, x.rms_se, x.predicted_sigma
+                        )),
+                        Some(x) => s.push_str(&format!(" {:.3} ± {:.3} |", x.rms, x.rms_se)),
+                        None => s.push_str(" |"),
+                    }
+                }
+            }
+            for w in 0..ws.len() {
+                match r
+                    .summary
+                    .consistency
+                    .iter()
+                    .filter(|c| c.variant == id)
+                    .nth(w)
+                {
+                    Some(c) => s.push_str(&format!(
+                        " {:.2} [{:.2}, {:.2}] {} |",
+                        c.time_averaged_anees,
+                        c.band.0,
+                        c.band.1,
+                        if c.inside { "in" } else { "**out**" }
+                    )),
+                    None => s.push_str(" – |"),
+                }
+            }
+            s.push('\n');
+        }
+        s.push('\n');
+    }
+    s.push_str("## The paper's claims (section 5.5)\n\n");
+    for c in claims {
+        s.push_str(&format!(
+            "### ({}) {}\n\n**Verdict: {}.**\n\n",
+            c.id, c.statement, c.verdict
+        ));
+        for e in &c.evidence {
+            s.push_str(&format!("- {e}\n"));
+        }
+        s.push('\n');
+    }
+    s
+}

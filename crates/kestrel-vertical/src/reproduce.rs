@@ -1,0 +1,211 @@
+//! Running a scenario end to end and writing its results.
+//!
+//! Output directory layout (written to a staging directory and moved into place only when
+//! complete, so an error leaves no partial output):
+//!
+//! ```text
+//! {out}/summary.md                     tables and the claim-by-claim verdicts
+//! {out}/summary.json                   window statistics, consistency, paired comparisons, claims, scenario
+//! {out}/scenario.toml                  the scenario that produced these results
+//! {out}/{trajectory}.csv               per-epoch RMS, predicted sigma, mean error, ANEES
+//! {out}/figures/{trajectory}-*.png|svg trajectory; altitude/velocity RMS, feedforward and feedback
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use kestrel_sim::output::{OutputError, Staging, series_csv};
+use kestrel_sim::{Settings, SimError, Summary, plot};
+
+use crate::experiment::{RunError, VerticalExperiment};
+use crate::report;
+use crate::scenario::{Resolved, Scenario};
+use crate::variant::Variant;
+
+/// Options that override the scenario from the command line.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// Runs per trajectory.
+    pub runs: Option<usize>,
+    /// Master seed.
+    pub seed: Option<u64>,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Skip figures (for fast tests and benchmarks).
+    pub no_plots: bool,
+}
+
+/// The results of one trajectory.
+#[derive(Debug, Clone)]
+pub struct TrajectoryResult {
+    /// Trajectory name.
+    pub name: String,
+    /// Epoch times, s.
+    pub times: Vec<f64>,
+    /// True height at the epochs, m.
+    pub height: Vec<f64>,
+    /// Monte Carlo summary.
+    pub summary: Summary,
+}
+
+/// Errors of a reproduction.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReproduceError {
+    /// The scenario is invalid.
+    #[error(transparent)]
+    Scenario(#[from] crate::scenario::ScenarioError),
+    /// The Monte Carlo failed.
+    #[error("{trajectory}: {source}")]
+    Sim {
+        /// Trajectory.
+        trajectory: String,
+        /// The error.
+        source: SimError<RunError>,
+    },
+    /// Setup failed.
+    #[error(transparent)]
+    Setup(#[from] RunError),
+    /// Writing failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
+
+/// Applies overrides and validates.
+pub fn resolve(scenario: &Scenario, o: &Overrides) -> Result<Resolved, ReproduceError> {
+    let mut sc = scenario.clone();
+    if let Some(r) = o.runs {
+        sc.run.runs = r;
+    }
+    if let Some(s) = o.seed {
+        sc.run.seed = s;
+    }
+    Ok(sc.resolve()?)
+}
+
+/// Runs every trajectory of a resolved scenario. `progress(trajectory, done, total)`.
+pub fn simulate(
+    resolved: &Resolved,
+    threads: usize,
+    mut progress: impl FnMut(&str, usize, usize),
+) -> Result<Vec<TrajectoryResult>, ReproduceError> {
+    let sc = &resolved.scenario;
+    let settings = Settings {
+        runs: sc.run.runs,
+        seed: sc.run.seed,
+        threads,
+        windows: sc.run.windows.iter().map(|w| (w[0], w[1])).collect(),
+    };
+    let mut out = Vec::new();
+    for i in 0..resolved.trajectories.len() {
+        let x = VerticalExperiment::new(resolved, i)?;
+        let name = x.trajectory.name.clone();
+        let summary =
+            kestrel_sim::run(&x, &settings, |d, t| progress(&name, d, t)).map_err(|source| {
+                ReproduceError::Sim {
+                    trajectory: name.clone(),
+                    source,
+                }
+            })?;
+        out.push(TrajectoryResult {
+            name,
+            times: x.times(),
+            height: x.true_heights(),
+            summary,
+        });
+    }
+    Ok(out)
+}
+
+fn present<'a>(resolved: &Resolved, ids: &[&'a str]) -> Vec<&'a str> {
+    ids.iter()
+        .copied()
+        .filter(|id| resolved.variants.iter().any(|v| v.id() == *id))
+        .collect()
+}
+
+/// Writes every output into `out` (atomically).
+pub fn write(
+    resolved: &Resolved,
+    results: &[TrajectoryResult],
+    out: &Path,
+    plots: bool,
+) -> Result<PathBuf, ReproduceError> {
+    let staging = Staging::begin(out)?;
+    let claims = report::evaluate(results);
+    for r in results {
+        let csv = series_csv(&r.summary, &[("true_height", &r.height)])?;
+        staging.write(&format!("{}.csv", r.name), &csv)?;
+        if plots {
+            let dir = staging.path().join("figures");
+            std::fs::create_dir_all(&dir).map_err(|source| OutputError::Io {
+                path: dir.clone(),
+                source,
+            })?;
+            plot::trajectory(
+                &dir,
+                &format!("{}-trajectory", r.name),
+                &format!("{}: true height", r.name),
+                &r.times,
+                &r.height,
+            )?;
+            let ff = present(
+                resolved,
+                &[
+                    Variant::ProposedFeedforward.id(),
+                    Variant::ConventionalFeedback.id(),
+                    Variant::ConventionalFeedforward.id(),
+                ],
+            );
+            let fb = present(
+                resolved,
+                &[
+                    Variant::ProposedFeedback.id(),
+                    Variant::ConventionalFeedback.id(),
+                    Variant::ConventionalFeedforward.id(),
+                ],
+            );
+            for (kind, vars) in [("feedforward", &ff), ("feedback", &fb)] {
+                for (ch, unit) in [("altitude", "m"), ("velocity", "m/s")] {
+                    plot::rms(
+                        &dir,
+                        &format!("{}-{ch}-{kind}", r.name),
+                        &format!("{}: {ch} error, proposed {kind} vs conventional", r.name),
+                        &r.summary,
+                        ch,
+                        unit,
+                        vars,
+                    )?;
+                }
+            }
+        }
+    }
+    let json = serde_json::json!({
+        "tool": concat!("kestrel ", env!("CARGO_PKG_VERSION")),
+        "runs": resolved.scenario.run.runs,
+        "seed": resolved.scenario.run.seed,
+        "form": resolved.form.id(),
+        "gains": resolved.gains,
+        "trajectories": results.iter().map(|r| serde_json::json!({
+            "name": r.name,
+            "window_stats": r.summary.window_stats,
+            "consistency": r.summary.consistency,
+            "paired": r.summary.paired,
+        })).collect::<Vec<_>>(),
+        "claims": claims,
+        "scenario": resolved.scenario,
+    });
+    staging.write(
+        "summary.json",
+        serde_json::to_string_pretty(&json)
+            .map_err(OutputError::Json)?
+            .as_bytes(),
+    )?;
+    let toml = toml::to_string_pretty(&resolved.scenario)
+        .unwrap_or_else(|e| format!("# could not serialise: {e}\n"));
+    staging.write("scenario.toml", toml.as_bytes())?;
+    staging.write(
+        "summary.md",
+        report::markdown(resolved, results, &claims).as_bytes(),
+    )?;
+    Ok(staging.commit()?)
+}

@@ -1,0 +1,451 @@
+//! Scenario files: everything a vertical-channel Monte Carlo study needs, in TOML.
+//!
+//! Every table and key is optional and defaults to the paper's setting (our documented
+//! assumptions where the paper is silent); unknown keys are errors. The embedded default is
+//! `scenarios/paper.toml`, compiled in as [`PAPER_TOML`], so `Scenario::paper()` and that file
+//! cannot drift apart.
+//!
+//! Validation names the offending field (`rates.gps_hz: ...`) and never panics.
+
+use kestrel_filter::FormKind;
+use kestrel_ins::channel::BaroHold;
+use kestrel_ins::gains::{LoopGains, LoopOrder};
+use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
+use kestrel_ins::trajectory::{Segment, Trajectory};
+use serde::{Deserialize, Serialize};
+
+use crate::variant::Variant;
+
+/// The default scenario, as shipped in `scenarios/paper.toml`.
+pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper.toml");
+
+/// A scenario error, naming the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ScenarioError {
+    /// The file is not valid TOML for a scenario (unknown key, wrong type, syntax).
+    #[error("{0}")]
+    Parse(String),
+    /// A field has an invalid value.
+    #[error("{field}: {message}")]
+    Invalid {
+        /// The field, as a dotted path.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn invalid(field: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// Monte Carlo settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSpec {
+    /// Number of runs per trajectory.
+    pub runs: usize,
+    /// Master seed.
+    pub seed: u64,
+    /// Duration of each run, s.
+    pub duration: f64,
+    /// Statistics windows `[start, end]`, s.
+    pub windows: Vec<[f64; 2]>,
+    /// Variants to run.
+    pub variants: Vec<String>,
+    /// Numerical form of every filter (`conventional`, `joseph`, `ud`, `sqrt`).
+    pub form: String,
+    /// How the loop uses the slow baro (`error`: hold the error; `measurement`: naive).
+    pub baro_hold: BaroHold,
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        Self {
+            runs: 100,
+            seed: 2004,
+            duration: 600.0,
+            windows: vec![[0.0, 90.0], [300.0, 600.0]],
+            variants: Variant::PAPER.iter().map(|v| v.id().to_string()).collect(),
+            form: "joseph".into(),
+            baro_hold: BaroHold::Error,
+        }
+    }
+}
+
+/// Sensor and integration rates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Rates {
+    /// INS and loop integration rate, Hz.
+    pub ins_hz: f64,
+    /// Baro rate, Hz (also the filters' propagation and output rate).
+    pub baro_hz: f64,
+    /// GPS rate, Hz.
+    pub gps_hz: f64,
+}
+
+impl Default for Rates {
+    fn default() -> Self {
+        Self {
+            ins_hz: 100.0,
+            baro_hz: 10.0,
+            gps_hz: 1.0,
+        }
+    }
+}
+
+/// Damping-loop gains: a time constant (triple root) or the gains themselves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoopSpec {
+    /// Time constant `T`, s (used when `gains` is absent).
+    pub time_constant: f64,
+    /// `[K1, K2, K3]`, overriding `time_constant`.
+    pub gains: Option<[f64; 3]>,
+}
+
+impl Default for LoopSpec {
+    fn default() -> Self {
+        Self {
+            time_constant: 5.0,
+            gains: None,
+        }
+    }
+}
+
+/// Initial-error sigmas of the INS/loop (table 1, "filter initial values").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Initial {
+    /// Height, m.
+    pub height_sigma: f64,
+    /// Vertical velocity, m/s.
+    pub velocity_sigma: f64,
+    /// Loop compensator output `a`, m/s².
+    pub compensator_sigma: f64,
+}
+
+impl Default for Initial {
+    fn default() -> Self {
+        Self {
+            height_sigma: 25.0,
+            velocity_sigma: 1.0,
+            compensator_sigma: 0.5,
+        }
+    }
+}
+
+/// A trajectory: a preset (`paper-1`, `paper-2`, `paper-3`) or explicit segments.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySpec {
+    /// A preset name.
+    pub preset: Option<String>,
+    /// Name (required without a preset).
+    pub name: Option<String>,
+    /// Initial height, m.
+    pub h0: Option<f64>,
+    /// Initial velocity, m/s.
+    pub v0: Option<f64>,
+    /// Segments of constant acceleration.
+    pub segments: Option<Vec<Segment>>,
+}
+
+/// A complete scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Monte Carlo settings.
+    pub run: RunSpec,
+    /// Rates.
+    pub rates: Rates,
+    /// Loop gains.
+    #[serde(rename = "loop")]
+    pub loop_: LoopSpec,
+    /// Barometer.
+    pub baro: Barometer,
+    /// GPS.
+    pub gps: Gps,
+    /// Accelerometer.
+    pub accel: Accelerometer,
+    /// Initial errors.
+    pub initial: Initial,
+    /// Trajectories.
+    pub trajectory: Vec<TrajectorySpec>,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            run: RunSpec::default(),
+            rates: Rates::default(),
+            loop_: LoopSpec::default(),
+            baro: Barometer::paper(),
+            gps: Gps::paper(),
+            accel: Accelerometer::paper(),
+            initial: Initial::default(),
+            trajectory: ["paper-1", "paper-2", "paper-3"]
+                .iter()
+                .map(|p| TrajectorySpec {
+                    preset: Some(p.to_string()),
+                    ..Default::default()
+                })
+                .collect(),
+        }
+    }
+}
+
+/// A validated scenario, ready to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Resolved {
+    /// The scenario as given (for the record).
+    pub scenario: Scenario,
+    /// Loop gains.
+    pub gains: LoopGains,
+    /// Variants, in order.
+    pub variants: Vec<Variant>,
+    /// Numerical form.
+    pub form: FormKind,
+    /// Trajectories.
+    pub trajectories: Vec<Trajectory>,
+    /// INS steps per baro interval.
+    pub ins_per_baro: usize,
+    /// Baro intervals per GPS interval.
+    pub baro_per_gps: usize,
+    /// Baro epochs in a run (the output epochs are `0..=baro_epochs`).
+    pub baro_epochs: usize,
+}
+
+impl Resolved {
+    /// INS step, s.
+    pub fn ins_dt(&self) -> f64 {
+        1.0 / self.scenario.rates.ins_hz
+    }
+    /// Baro (filter) step, s.
+    pub fn baro_dt(&self) -> f64 {
+        1.0 / self.scenario.rates.baro_hz
+    }
+}
+
+fn whole_ratio(field: &str, num: f64, den: f64) -> Result<usize, ScenarioError> {
+    let r = num / den;
+    if !(r.is_finite() && r >= 1.0 && (r - r.round()).abs() <= 1e-9 * r) {
+        return Err(invalid(
+            field,
+            format!("rates must divide: {num} / {den} = {r} is not a whole number >= 1"),
+        ));
+    }
+    Ok(r.round() as usize)
+}
+
+fn positive(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!("must be a finite number > 0, got {v}"),
+        ))
+    }
+}
+
+fn nonneg(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!("must be a finite number >= 0, got {v}"),
+        ))
+    }
+}
+
+impl Scenario {
+    /// The paper's scenario (the embedded default).
+    pub fn paper() -> Self {
+        // PAPER_TOML is part of the build and tested to parse; the fallback is never taken.
+        Self::from_toml(PAPER_TOML).unwrap_or_default()
+    }
+
+    /// Parses TOML (unknown keys and wrong types are errors naming the key).
+    pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
+        toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))
+    }
+
+    /// Validates every field and resolves presets, gains and rates.
+    pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
+        let r = &self.run;
+        if r.runs == 0 {
+            return Err(invalid("run.runs", "must be at least 1"));
+        }
+        positive("run.duration", r.duration)?;
+        for (i, w) in r.windows.iter().enumerate() {
+            if !(w[0].is_finite()
+                && w[1].is_finite()
+                && 0.0 <= w[0]
+                && w[0] < w[1]
+                && w[1] <= r.duration)
+            {
+                return Err(invalid(
+                    format!("run.windows[{i}]"),
+                    format!("need 0 <= start < end <= duration, got {w:?}"),
+                ));
+            }
+        }
+        if r.variants.is_empty() {
+            return Err(invalid("run.variants", "name at least one variant"));
+        }
+        let variants = r
+            .variants
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                Variant::from_id(v).ok_or_else(|| {
+                    invalid(
+                        format!("run.variants[{i}]"),
+                        format!(
+                            "unknown variant {v:?}; known: {}",
+                            Variant::ALL.map(|v| v.id()).join(", ")
+                        ),
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let form = FormKind::ALL
+            .into_iter()
+            .find(|f| f.id() == r.form)
+            .ok_or_else(|| {
+                invalid(
+                    "run.form",
+                    format!(
+                        "unknown form {:?}; known: conventional, joseph, ud, sqrt",
+                        r.form
+                    ),
+                )
+            })?;
+
+        let rt = &self.rates;
+        positive("rates.ins_hz", rt.ins_hz)?;
+        positive("rates.baro_hz", rt.baro_hz)?;
+        positive("rates.gps_hz", rt.gps_hz)?;
+        let ins_per_baro = whole_ratio("rates.baro_hz", rt.ins_hz, rt.baro_hz)?;
+        let baro_per_gps = whole_ratio("rates.gps_hz", rt.baro_hz, rt.gps_hz)?;
+        let baro_epochs_f = r.duration * rt.baro_hz;
+        if (baro_epochs_f - baro_epochs_f.round()).abs() > 1e-9 * baro_epochs_f {
+            return Err(invalid(
+                "run.duration",
+                format!(
+                    "must be a whole number of baro intervals (1/{} s)",
+                    rt.baro_hz
+                ),
+            ));
+        }
+        let baro_epochs = baro_epochs_f.round() as usize;
+
+        let gains = match self.loop_.gains {
+            Some([k1, k2, k3]) => {
+                LoopGains::new(k1, k2, k3).map_err(|e| invalid("loop.gains", e.to_string()))?
+            }
+            None => {
+                positive("loop.time_constant", self.loop_.time_constant)?;
+                LoopGains::from_time_constant(LoopOrder::Third, self.loop_.time_constant)
+                    .map_err(|e| invalid("loop.time_constant", e.to_string()))?
+            }
+        };
+        let b = &self.baro;
+        nonneg("baro.noise_sigma", b.noise_sigma)?;
+        positive("baro.bias_tau", b.bias_tau)?;
+        nonneg("baro.bias_driving_sigma", b.bias_driving_sigma)?;
+        nonneg("baro.bias_initial_sigma", b.bias_initial_sigma)?;
+        nonneg("baro.scale_sigma", b.scale_sigma)?;
+        positive("gps.noise_sigma", self.gps.noise_sigma)?;
+        nonneg("accel.noise_sigma", self.accel.noise_sigma)?;
+        nonneg("accel.bias_sigma", self.accel.bias_sigma)?;
+        nonneg("initial.height_sigma", self.initial.height_sigma)?;
+        nonneg("initial.velocity_sigma", self.initial.velocity_sigma)?;
+        nonneg("initial.compensator_sigma", self.initial.compensator_sigma)?;
+        if variants.iter().any(|v| v.uses_baro_update()) && b.noise_sigma == 0.0 {
+            return Err(invalid(
+                "baro.noise_sigma",
+                "the conventional filter's baro update needs a noise sigma > 0",
+            ));
+        }
+
+        if self.trajectory.is_empty() {
+            return Err(invalid("trajectory", "give at least one [[trajectory]]"));
+        }
+        let dt = 1.0 / rt.ins_hz;
+        let mut trajectories = Vec::new();
+        for (i, t) in self.trajectory.iter().enumerate() {
+            let field = |k: &str| format!("trajectory[{i}].{k}");
+            let mut traj = match t.preset.as_deref() {
+                Some("paper-1") => Trajectory::paper_i(),
+                Some("paper-2") => Trajectory::paper_ii(),
+                Some("paper-3") => Trajectory::paper_iii(),
+                Some(other) => {
+                    return Err(invalid(
+                        field("preset"),
+                        format!("unknown preset {other:?}; known: paper-1, paper-2, paper-3"),
+                    ));
+                }
+                None => Trajectory {
+                    name: t
+                        .name
+                        .clone()
+                        .ok_or_else(|| invalid(field("name"), "required without a preset"))?,
+                    h0: t
+                        .h0
+                        .ok_or_else(|| invalid(field("h0"), "required without a preset"))?,
+                    v0: 0.0,
+                    segments: vec![],
+                },
+            };
+            if let Some(n) = &t.name {
+                traj.name = n.clone();
+            }
+            if let Some(h0) = t.h0 {
+                traj.h0 = h0;
+            }
+            if let Some(v0) = t.v0 {
+                traj.v0 = v0;
+            }
+            if let Some(s) = &t.segments {
+                traj.segments = s.clone();
+            }
+            if traj.name.is_empty()
+                || !traj
+                    .name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            {
+                return Err(invalid(
+                    field("name"),
+                    "use letters, digits, '-' and '_' (it names output files)",
+                ));
+            }
+            traj.validate(dt)
+                .map_err(|e| invalid(field("segments"), e.to_string()))?;
+            trajectories.push(traj);
+        }
+        let mut names: Vec<&str> = trajectories.iter().map(|t| t.name.as_str()).collect();
+        names.sort_unstable();
+        if names.windows(2).any(|w| w[0] == w[1]) {
+            return Err(invalid("trajectory", "trajectory names must be unique"));
+        }
+        Ok(Resolved {
+            scenario: self.clone(),
+            gains,
+            variants,
+            form,
+            trajectories,
+            ins_per_baro,
+            baro_per_gps,
+            baro_epochs,
+        })
+    }
+}
