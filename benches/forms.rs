@@ -261,7 +261,7 @@ fn bench5(c: &mut Criterion) {
                     ud.observe_innovation_use_scratch(&mut oscratch, &s, &sensor.h, &obs_noise)
                         .unwrap();
                 }
-                black_box(ud.x.clone())
+                black_box(ud.x)
             })
         });
     }

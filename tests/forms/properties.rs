@@ -11,7 +11,7 @@
 //!
 //! with `c = 32` (a product and a sum per entry, with margin). For agreement *between* forms
 //! the same bound applies to each, so their difference is within twice it.
-use kestrel::core::linalg::{min_eigenvalue, symmetric_eigenvalues};
+use kestrel::core::linalg::min_eigenvalue;
 use kestrel::core::{DiscreteStep, LinearSensor};
 use kestrel::filter::{
     AnyFilter, CovarianceFilter, FilterError, FormKind, Gate, KalmanFilter, UpdateMode,

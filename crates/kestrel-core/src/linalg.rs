@@ -26,6 +26,7 @@ use crate::scalar::{Scalar, c, eps, to_f64};
 /// independent accumulators keep the adds off one dependency chain; this check runs on every
 /// predict and update.
 #[inline]
+#[allow(clippy::eq_op)] // `v - v` is the point: 0 for finite v, NaN otherwise.
 pub fn all_finite<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
     let s = m.as_slice();
     let mut acc = [T::zero(); 4];

@@ -125,7 +125,7 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
 pub(crate) fn whitening<T: Scalar, const M: usize>(
     r: &SMatrix<T, M, M>,
 ) -> Result<SMatrix<T, M, M>, FilterError> {
-    if !all_finite(&r) {
+    if !all_finite(r) {
         return Err(FilterError::NonFinite { what: "R" });
     }
     Cholesky::new(*r)

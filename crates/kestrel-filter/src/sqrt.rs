@@ -82,7 +82,11 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
         let x = step.phi * self.x;
         let diagonal_q = (0..N).all(|i| (0..N).all(|j| i == j || step.qd[(i, j)] == T::zero()));
         let lq = if diagonal_q {
-            if let Some(i) = (0..N).find(|&i| !(step.qd[(i, i)] >= T::zero())) {
+            if let Some(i) = (0..N).find(|&i| {
+                step.qd[(i, i)]
+                    .partial_cmp(&T::zero())
+                    .is_none_or(|o| o == std::cmp::Ordering::Less)
+            }) {
                 return Err(FilterError::Core(
                     kestrel_core::CoreError::NotPositiveSemiDefinite {
                         what: "Q_d",

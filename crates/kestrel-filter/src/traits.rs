@@ -110,7 +110,7 @@ pub(crate) fn validate_prior<T: Scalar, const N: usize>(
     x: &SVector<T, N>,
     p: &SMatrix<T, N, N>,
 ) -> Result<(), FilterError> {
-    if !all_finite(&x) {
+    if !all_finite(x) {
         return Err(FilterError::NonFinite {
             what: "prior state",
         });
@@ -146,13 +146,13 @@ pub(crate) fn check_inputs<T: Scalar, const N: usize, const M: usize>(
     h: &SMatrix<T, M, N>,
     r: &SMatrix<T, M, M>,
 ) -> Result<(), FilterError> {
-    if !all_finite(&residual) {
+    if !all_finite(residual) {
         return Err(FilterError::NonFinite { what: "innovation" });
     }
-    if !all_finite(&h) {
+    if !all_finite(h) {
         return Err(FilterError::NonFinite { what: "H" });
     }
-    if !all_finite(&r) {
+    if !all_finite(r) {
         return Err(FilterError::NonFinite { what: "R" });
     }
     Ok(())
@@ -262,7 +262,7 @@ where
         g -= k * hg;
         g.set_column(i, &k);
     }
-    if !all_finite(&x) {
+    if !all_finite(x) {
         return Err(FilterError::NonFinite {
             what: "updated state",
         });

@@ -20,7 +20,8 @@
 //!
 //! The baro arrives at 10 Hz, the loop runs at 100 Hz. Holding the *measurement* `h_B(t_b)`
 //! and forming `e(t) = h(t) - h_B(t_b)` between samples injects the vehicle's own motion into
-//! the error signal: during a 90 m/s climb the loop sees a sawtooth of up to 9 m (mean 4.5 m),
+//! the error signal: during a 90 m/s climb the loop sees a sawtooth of up to 8.1 m (mean V·Δt·(N-1)/2 = 4.05 m
+//! with N = 10 INS steps per baro sample),
 //! a bias the loop then tracks ([`BaroHold::Measurement`], kept to show the cost). Instead we
 //! hold the *error*: `e = h(t_b) - h_B(t_b)` is formed at the baro epoch from the loop height
 //! at that same instant and held until the next sample ([`BaroHold::Error`], the default).

@@ -31,7 +31,7 @@ fn nonneg(name: &'static str, v: f64) -> Result<(), InsError> {
 
 /// Barometer error parameters (eq. 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Barometer {
     /// White measurement noise, 1σ per sample, m.
     pub noise_sigma: f64,
@@ -43,6 +43,13 @@ pub struct Barometer {
     pub bias_initial_sigma: f64,
     /// Scale-factor error, 1σ (dimensionless).
     pub scale_sigma: f64,
+}
+
+impl Default for Barometer {
+    /// The paper's value (table 1).
+    fn default() -> Self {
+        Self::paper()
+    }
 }
 
 impl Barometer {
@@ -109,10 +116,17 @@ pub struct BaroState {
 
 /// GPS altitude error parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Gps {
     /// White noise, 1σ per sample, m.
     pub noise_sigma: f64,
+}
+
+impl Default for Gps {
+    /// The paper's value (table 1).
+    fn default() -> Self {
+        Self::paper()
+    }
 }
 
 impl Gps {
@@ -132,13 +146,19 @@ impl Gps {
 
 /// Accelerometer error parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Accelerometer {
     /// White noise `σ` with spectral density `q_a = σ²`, m/s²/√Hz.
     pub noise_sigma: f64,
     /// Random-constant bias, 1σ, m/s² (0: no bias, as in the paper).
-    #[serde(default)]
     pub bias_sigma: f64,
+}
+
+impl Default for Accelerometer {
+    /// The paper's value (table 1).
+    fn default() -> Self {
+        Self::paper()
+    }
 }
 
 impl Accelerometer {

@@ -3,7 +3,7 @@
 //! Reference models with known answers and proptest strategies, shared by the integration
 //! tests, the benchmarks and the examples (one place, no copies).
 //!
-//! - [`reference`]: scalar random walk (closed-form steady-state Riccati), constant velocity
+//! - [`reference`](mod@reference): scalar random walk (closed-form steady-state Riccati), constant velocity
 //!   (closed-form `Φ`, `Q_d`), the Brown & Hwang oscillator (published `Q_d`), a system with a
 //!   known unobservable direction, the Grewal & Andrews ill-conditioned update, and the 5-state
 //!   benchmark model.

@@ -53,7 +53,7 @@ pub fn measurement_row<const N: usize>() -> impl Strategy<Value = SMatrix<f64, 1
         .prop_filter("row norm >= 0.1", |v| {
             v.iter().map(|x| x * x).sum::<f64>() >= 0.01
         })
-        .prop_map(|v| SMatrix::<f64, 1, N>::from_vec(v))
+        .prop_map(SMatrix::<f64, 1, N>::from_vec)
 }
 
 /// One step of a random filter run.

@@ -325,7 +325,13 @@ impl VerticalExperiment {
         for j in 0..=r.baro_epochs {
             let t = j as f64 * bdt;
             if j > 0 {
-                let h_lin = lp.channel.h;
+                // The operating point of F(h): the loop height (the paper, and the issue's
+                // reading), or the estimated true height for the EKF reading.
+                let h_lin = if variant == Variant::ProposedFeedforwardEkf {
+                    lp.channel.h - kf.state()[0]
+                } else {
+                    lp.channel.h
+                };
                 for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
                     lp.step(s.f[i], dt);
                 }

@@ -119,7 +119,7 @@ fn verdict_against(
         if on.len() == seen {
             full.push(c.to_string());
         } else if !on.is_empty() {
-            parts.push(format!("against {c} on {} only", on.join(", ")));
+            parts.push(format!("against {c} on {}", on.join(", ")));
         }
     }
     if evaluated == 0 {
@@ -205,7 +205,7 @@ pub fn evaluate(results: &[TrajectoryResult]) -> Vec<Claim> {
         "holds".into()
     } else if prop_signs.iter().all(|&s| s == 0) {
         "not reproduced: feedforward and feedback are statistically indistinguishable".into()
-    } else if prop_signs.iter().any(|&s| s == -1) {
+    } else if prop_signs.contains(&-1) {
         "holds on some trajectories only".into()
     } else {
         "not reproduced".into()

@@ -5,8 +5,17 @@
 //! | `conventional-feedback` | eq. 3–5, baro + GPS | free-inertial | INS `h`, `V` corrected | `δh`, `δV` (now in the INS); `B`, `S` kept: they are sensor errors the filter keeps estimating |
 //! | `conventional-feedforward` | eq. 3–5, baro + GPS | free-inertial, never corrected | output `h - δĥ` | none (eq. 4 with the raw, diverging INS height) |
 //! | `proposed-feedforward` | eq. 7–8, GPS | 3rd-order baro loop | output `h_loop - δĥ` | none |
+//! | `proposed-feedforward-ekf` | eq. 7–8, GPS, `F(h)` at the estimated true height `h_loop - δĥ` | 3rd-order baro loop | output `h_loop - δĥ` | none |
 //! | `proposed-feedback` | eq. 7–8, GPS | 3rd-order baro loop | loop `h`, `V`, `a` corrected; `B̂`, `Ŝ` applied to the loop's baro input | all five: the loop errors are in the loop, the baro errors in the baro correction |
 //! | `baro-loop` | none | 3rd-order baro loop | none | — (baseline: what the loop alone achieves) |
+//!
+//! Why `proposed-feedforward-ekf`: in feedforward the loop's error `δh` is never removed (it
+//! carries the whole baro bias and scale-factor error, tens of metres), so linearising `F(h)`
+//! at the raw loop height leaves an unmodelled bilinear term `K·S·δh` in the loop's baro input.
+//! It does not change the altitude output but biases the `B`, `S` estimates and makes the
+//! filter inconsistent (ANEES 11 against 5 by 600 s on trajectory II, 1000 runs). Linearising
+//! at the filter's best estimate of the true height, as an extended Kalman filter would,
+//! removes it; we show both readings.
 //!
 //! In `proposed-feedback` the applied baro correction `B_c` is propagated between updates with
 //! the bias's own mean dynamics (`B_c ← e^{-Δt/τ} B_c`), so that the residual `B - B_c` obeys
@@ -21,6 +30,8 @@ pub enum Variant {
     ConventionalFeedforward,
     /// Proposed filter, loop output corrected.
     ProposedFeedforward,
+    /// Proposed filter, loop output corrected, `F(h)` linearised at the estimated true height.
+    ProposedFeedforwardEkf,
     /// Proposed filter, loop and baro input corrected.
     ProposedFeedback,
     /// The baro-inertial loop alone.
@@ -29,15 +40,16 @@ pub enum Variant {
 
 impl Variant {
     /// Every variant.
-    pub const ALL: [Variant; 5] = [
+    pub const ALL: [Variant; 6] = [
         Variant::ConventionalFeedback,
         Variant::ConventionalFeedforward,
         Variant::ProposedFeedforward,
+        Variant::ProposedFeedforwardEkf,
         Variant::ProposedFeedback,
         Variant::BaroLoop,
     ];
     /// The default set (all of them).
-    pub const PAPER: [Variant; 5] = Self::ALL;
+    pub const PAPER: [Variant; 6] = Self::ALL;
 
     /// The identifier used on the command line and in scenario files.
     pub fn id(self) -> &'static str {
@@ -45,6 +57,7 @@ impl Variant {
             Variant::ConventionalFeedback => "conventional-feedback",
             Variant::ConventionalFeedforward => "conventional-feedforward",
             Variant::ProposedFeedforward => "proposed-feedforward",
+            Variant::ProposedFeedforwardEkf => "proposed-feedforward-ekf",
             Variant::ProposedFeedback => "proposed-feedback",
             Variant::BaroLoop => "baro-loop",
         }
@@ -67,7 +80,9 @@ impl Variant {
     pub fn nees_dof(self) -> usize {
         match self {
             Variant::ConventionalFeedback | Variant::ConventionalFeedforward => 4,
-            Variant::ProposedFeedforward | Variant::ProposedFeedback => 5,
+            Variant::ProposedFeedforward
+            | Variant::ProposedFeedforwardEkf
+            | Variant::ProposedFeedback => 5,
             Variant::BaroLoop => 0,
         }
     }

@@ -1,0 +1,10 @@
+//! The vertical-channel application: models against the nonlinear simulation, the Monte
+//! Carlo experiment, scenario files.
+
+mod baro_hold;
+mod consistency;
+mod determinism;
+mod gains;
+mod noiseless;
+mod perturbation;
+mod scenario;

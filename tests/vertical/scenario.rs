@@ -1,0 +1,68 @@
+//! Scenario files: the shipped default parses and equals the built-in defaults; every bad
+//! input is a clear error naming the field.
+
+use kestrel::vertical::scenario::{PAPER_TOML, Scenario, ScenarioError};
+
+#[test]
+fn shipped_scenario_is_the_default() {
+    let parsed = Scenario::from_toml(PAPER_TOML).unwrap();
+    assert_eq!(parsed, Scenario::default());
+    let r = parsed.resolve().unwrap();
+    assert_eq!(
+        (r.ins_per_baro, r.baro_per_gps, r.baro_epochs),
+        (10, 10, 6000)
+    );
+    assert_eq!(r.trajectories.len(), 3);
+    // An empty file is the default scenario too (every key is optional).
+    assert_eq!(Scenario::from_toml("").unwrap(), Scenario::default());
+}
+
+fn err(toml: &str) -> String {
+    match Scenario::from_toml(toml).and_then(|s| s.resolve().map(|_| ())) {
+        Ok(()) => panic!("accepted: {toml}"),
+        Err(e @ ScenarioError::Parse(_)) | Err(e @ ScenarioError::Invalid { .. }) => e.to_string(),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn bad_inputs_name_their_field() {
+    let cases: &[(&str, &str)] = &[
+        ("[run]\nrunz = 3\n", "runz"),
+        ("[baro]\nnoise_sigma = \"three\"\n", "noise_sigma"),
+        ("[gps]\nnoise_sigma = -15.0\n", "gps.noise_sigma"),
+        ("[baro]\nscale_sigma = nan\n", "baro.scale_sigma"),
+        ("[accel]\nnoise_sigma = inf\n", "accel.noise_sigma"),
+        ("[rates]\nbaro_hz = 30.0\n", "rates.baro_hz"),
+        ("[rates]\ngps_hz = 3.0\n", "rates.gps_hz"),
+        ("[run]\nruns = 0\n", "run.runs"),
+        ("[run]\nduration = 600.05\n", "run.duration"),
+        ("[run]\nwindows = [[90.0, 10.0]]\n", "run.windows[0]"),
+        ("[run]\nvariants = [\"kalman\"]\n", "run.variants[0]"),
+        ("[run]\nform = \"lu\"\n", "run.form"),
+        ("[loop]\ntime_constant = 0.0\n", "loop.time_constant"),
+        ("[loop]\ngains = [0.6, 0.0, 0.008]\n", "loop.gains"),
+        (
+            "[[trajectory]]\npreset = \"paper-9\"\n",
+            "trajectory[0].preset",
+        ),
+        (
+            "[[trajectory]]\nname = \"t\"\nh0 = 0.0\nsegments = [{ duration = 1.005, accel = 1.0 }]\n",
+            "trajectory[0].segments",
+        ),
+        ("[[trajectory]]\nname = \"t\"\n", "trajectory[0].h0"),
+        (
+            "[[trajectory]]\nname = \"../x\"\nh0 = 0.0\n",
+            "trajectory[0].name",
+        ),
+        ("[initial]\nheight_sigma = -1.0\n", "initial.height_sigma"),
+        ("[baro]\nbias_tau = 0.0\n", "baro.bias_tau"),
+    ];
+    for (toml, field) in cases {
+        let msg = err(toml);
+        assert!(
+            msg.contains(field),
+            "error for {toml:?} does not name {field}: {msg}"
+        );
+    }
+}
