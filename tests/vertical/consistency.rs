@@ -58,7 +58,11 @@ fn time_averaged_anees_and_sigma_agree_for_consistent_filters() {
                 let w = summary
                     .window_stats
                     .iter()
-                    .find(|w| w.variant == c.variant && w.channel == ch && (w.start - c.start).abs() < 1e-9)
+                    .find(|w| {
+                        w.variant == c.variant
+                            && w.channel == ch
+                            && (w.start - c.start).abs() < 1e-9
+                    })
                     .unwrap();
                 let ratio = w.rms / w.predicted_sigma;
                 assert!(
