@@ -2,12 +2,14 @@
 //!
 //! ## Crate map
 //!
+//! - [`analysis`]: observability and consistency statistics;
 //! - [`core`]: scalar trait, model traits, discretisation, noise processes, kernels;
 //! - [`filter`]: the numerical forms behind one trait;
 //! - [`ins`]: the INS vertical channel (damping loops, sensor models, the paper's filters);
 //! - [`sim`]: the Monte Carlo engine;
 //! - [`vertical`]: the paper's study (mechanizations, compensation, scenarios, report).
 
+pub use kestrel_analysis as analysis;
 pub use kestrel_core as core;
 pub use kestrel_filter as filter;
 pub use kestrel_ins as ins;

@@ -6,5 +6,6 @@ mod consistency;
 mod determinism;
 mod gains;
 mod noiseless;
+mod observability;
 mod perturbation;
 mod scenario;

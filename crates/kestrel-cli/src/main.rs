@@ -4,6 +4,8 @@
 //!   (`scenarios/paper.toml`), all trajectories and variants, into `results/`;
 //! - `kestrel run SCENARIO.toml`: the same engine from a scenario file;
 //! - `kestrel gains --time-constant T | --poles P1,P2[,P3]`: damping-loop gains and poles;
+//! - `kestrel observability`: observability of the paper's filters (rank, singular values,
+//!   weakest directions, bias/scale-factor separability along the trajectories);
 //! - `kestrel scenario`: prints the embedded default scenario (a starting point for your own).
 //!
 //! Exit codes: 0 success; 2 bad usage or an invalid scenario (nothing written); 1 a failure
@@ -72,6 +74,26 @@ enum Command {
         /// Closed-loop poles, comma-separated: real (-0.2) or complex (-0.3+0.2i).
         #[arg(long, allow_hyphen_values = true, value_delimiter = ',')]
         poles: Option<Vec<String>>,
+    },
+    /// Observability of the paper's filters at fixed heights and along the trajectories.
+    Observability {
+        /// Scenario (default: the embedded paper scenario).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Heights for the fixed-height (LTI) analysis, m.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "0,1000,2980",
+            allow_hyphen_values = true
+        )]
+        heights: Vec<f64>,
+        /// Window length along trajectories, s.
+        #[arg(long, default_value_t = 60.0)]
+        window: f64,
+        /// Also write observability.json, observability.txt and figures into this directory.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Print the embedded default scenario.
     Scenario,
@@ -195,6 +217,84 @@ fn gains(time_constant: Option<f64>, order: u8, poles: Option<Vec<String>>) -> R
     Ok(())
 }
 
+fn observability(
+    scenario: Option<PathBuf>,
+    heights: &[f64],
+    window: f64,
+    out: Option<PathBuf>,
+) -> Result<(), Failure> {
+    use kestrel_vertical::observability::{Config, report, text};
+    let sc = match scenario {
+        None => Scenario::paper(),
+        Some(p) => {
+            let t = std::fs::read_to_string(&p)
+                .map_err(|e| Failure::Usage(format!("{}: {e}", p.display())))?;
+            Scenario::from_toml(&t).map_err(|e| Failure::Usage(format!("{}: {e}", p.display())))?
+        }
+    };
+    let resolved = sc
+        .resolve()
+        .map_err(|e| Failure::Usage(format!("invalid scenario: {e}")))?;
+    if heights.iter().any(|h| !h.is_finite()) {
+        return Err(Failure::Usage("--heights must be finite numbers".into()));
+    }
+    if !(window.is_finite() && window > 0.0) {
+        return Err(Failure::Usage(
+            "--window must be a finite number > 0".into(),
+        ));
+    }
+    let rep = report(&resolved, heights, window).map_err(|e| Failure::Usage(e.to_string()))?;
+    let txt = text(&rep);
+    print!("{txt}");
+    if let Some(dir) = out {
+        let staging = kestrel_sim::output::Staging::begin(&dir)
+            .map_err(|e| Failure::Runtime(e.to_string()))?;
+        let json =
+            serde_json::to_string_pretty(&rep).map_err(|e| Failure::Runtime(e.to_string()))?;
+        staging
+            .write("observability.json", json.as_bytes())
+            .map_err(|e| Failure::Runtime(e.to_string()))?;
+        staging
+            .write("observability.txt", txt.as_bytes())
+            .map_err(|e| Failure::Runtime(e.to_string()))?;
+        for traj in &resolved.trajectories {
+            let mut series = Vec::new();
+            for c in [Config::ConventionalBaroGps, Config::ProposedGps] {
+                if let Some(a) = rep
+                    .along
+                    .iter()
+                    .find(|a| a.config == c && a.trajectory == traj.name)
+                {
+                    let x: Vec<f64> = a.windows.iter().map(|w| w.start).collect();
+                    let y: Vec<f64> = a.windows.iter().map(|w| w.rho_bias_scale.abs()).collect();
+                    series.push((c.id(), x, y));
+                }
+            }
+            let refs: Vec<(&str, &[f64], &[f64])> = series
+                .iter()
+                .map(|(n, x, y)| (*n, x.as_slice(), y.as_slice()))
+                .collect();
+            kestrel_sim::plot::lines(
+                staging.path(),
+                &format!("observability-rho-{}", traj.name),
+                &format!(
+                    "{}: |ρ(B, S)| per {window:.0} s window (1 = inseparable)",
+                    traj.name
+                ),
+                "|ρ(B, S)|",
+                &refs,
+                false,
+            )
+            .map_err(|e| Failure::Runtime(e.to_string()))?;
+        }
+        let p = staging
+            .commit()
+            .map_err(|e| Failure::Runtime(e.to_string()))?;
+        eprintln!("observability report in {}", p.display());
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -211,6 +311,12 @@ fn main() -> ExitCode {
             order,
             poles,
         } => gains(time_constant, order, poles),
+        Command::Observability {
+            scenario,
+            heights,
+            window,
+            out,
+        } => observability(scenario, &heights, window, out),
         Command::Scenario => {
             print!("{}", kestrel_vertical::scenario::PAPER_TOML);
             Ok(())

@@ -35,6 +35,8 @@ pub struct Layout {
     pub times: Vec<f64>,
     /// Per variant: the NEES degrees of freedom (0 if the variant has no filter).
     pub nees_dof: Vec<usize>,
+    /// Names of per-run scalar statistics each variant may record (averaged over runs).
+    pub run_stats: Vec<String>,
 }
 
 impl Layout {
@@ -56,6 +58,8 @@ pub struct RunRecord {
     pub variance: Vec<f64>,
     /// `[variant][epoch]` NEES (NaN where none).
     pub nees: Vec<f64>,
+    /// `[variant][statistic]` per-run scalars (NaN where none).
+    pub run_stat: Vec<f64>,
 }
 
 impl RunRecord {
@@ -73,6 +77,7 @@ impl RunRecord {
             error: vec![f64::NAN; v * c * e],
             variance: vec![f64::NAN; v * c * e],
             nees: vec![f64::NAN; v * e],
+            run_stat: vec![f64::NAN; v * layout.run_stats.len()],
         }
     }
     #[inline]
@@ -91,6 +96,12 @@ impl RunRecord {
     #[inline]
     pub fn set_nees(&mut self, variant: usize, epoch: usize, nees: f64) {
         self.nees[variant * self.epochs + epoch] = nees;
+    }
+    /// Records per-run statistic `stat` (an index into `Layout::run_stats`) of a variant.
+    #[inline]
+    pub fn set_run_stat(&mut self, variant: usize, stat: usize, value: f64) {
+        let n = self.run_stat.len() / self.variants.max(1);
+        self.run_stat[variant * n + stat] = value;
     }
     /// Dimensions `(variants, channels, epochs)`.
     pub fn dims(&self) -> (usize, usize, usize) {

@@ -1,7 +1,7 @@
 //! Figures in the style of the paper's figures 5–13, as PNG and SVG, with an embedded font
 //! (DejaVu Sans, `assets/`; no system fonts needed).
 //!
-//! - [`trajectory`]: height against time;
+//! - [`trajectory`]: height against time; [`lines`]: any labelled lines;
 //! - [`rms`]: RMS error against time on a log scale for every variant (solid), with each
 //!   filter's predicted sigma (dashed, same colour).
 
@@ -193,14 +193,37 @@ pub fn trajectory(
     times: &[f64],
     height: &[f64],
 ) -> Result<(), OutputError> {
-    let lines = [Line {
-        label: "true height".into(),
-        xs: times,
-        ys: height,
-        color: colour(0),
-        dashed: false,
-    }];
-    both(dir, stem, title, "height [m]", &lines, false)
+    lines(
+        dir,
+        stem,
+        title,
+        "height [m]",
+        &[("true height", times, height)],
+        false,
+    )
+}
+
+/// Any set of labelled lines `(label, x, y)` against time, linear or log y-scale.
+pub fn lines(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    y_desc: &str,
+    series: &[(&str, &[f64], &[f64])],
+    log: bool,
+) -> Result<(), OutputError> {
+    let lines: Vec<Line> = series
+        .iter()
+        .enumerate()
+        .map(|(i, (label, xs, ys))| Line {
+            label: label.to_string(),
+            xs,
+            ys,
+            color: colour(i),
+            dashed: false,
+        })
+        .collect();
+    both(dir, stem, title, y_desc, &lines, log)
 }
 
 /// RMS error (solid) and predicted sigma (dashed) of `channel` for the chosen variants.

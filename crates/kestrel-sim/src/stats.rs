@@ -45,6 +45,10 @@ pub struct Accumulator {
     pair_d: Vec<f64>,
     pair_d2: Vec<f64>,
     scratch_m: Vec<f64>,
+    // [variant][run statistic]: Σ_r x, Σ_r x², count of finite values.
+    rs_sum: Vec<f64>,
+    rs_sum2: Vec<f64>,
+    rs_count: Vec<usize>,
 }
 
 fn window_indices(times: &[f64], windows: &[(f64, f64)]) -> Vec<(usize, usize)> {
@@ -88,6 +92,9 @@ impl Accumulator {
             pair_d: vec![0.0; v * v.saturating_sub(1) / 2 * c * w],
             pair_d2: vec![0.0; v * v.saturating_sub(1) / 2 * c * w],
             scratch_m: vec![0.0; v * c * w],
+            rs_sum: vec![0.0; v * layout.run_stats.len()],
+            rs_sum2: vec![0.0; v * layout.run_stats.len()],
+            rs_count: vec![0; v * layout.run_stats.len()],
         }
     }
 
@@ -124,6 +131,13 @@ impl Accumulator {
                 self.win_var[j] += mv;
                 self.win_mean[j] += me;
                 self.scratch_m[j] = m;
+            }
+        }
+        for (i, &x) in rec.run_stat.iter().enumerate() {
+            if x.is_finite() {
+                self.rs_sum[i] += x;
+                self.rs_sum2[i] += x * x;
+                self.rs_count[i] += 1;
             }
         }
         // Paired differences of the window mean squares (same run, same random numbers).
@@ -253,6 +267,31 @@ impl Accumulator {
                 p += 1;
             }
         }
+        let ns = layout.run_stats.len();
+        let mut run_stats = Vec::new();
+        for vi in 0..v {
+            for (si, name) in layout.run_stats.iter().enumerate() {
+                let i = vi * ns + si;
+                let n = self.rs_count[i];
+                if n == 0 {
+                    continue;
+                }
+                let nf = n as f64;
+                let mean = self.rs_sum[i] / nf;
+                let var = if n > 1 {
+                    ((self.rs_sum2[i] - nf * mean * mean) / (nf - 1.0)).max(0.0)
+                } else {
+                    f64::NAN
+                };
+                run_stats.push(RunStat {
+                    variant: layout.variants[vi].clone(),
+                    name: name.clone(),
+                    runs: n,
+                    mean,
+                    se: (var / nf).sqrt(),
+                });
+            }
+        }
         Summary {
             runs: self.runs,
             seed: settings.seed,
@@ -262,6 +301,7 @@ impl Accumulator {
             window_stats,
             consistency,
             paired,
+            run_stats,
         }
     }
 }
@@ -363,6 +403,21 @@ impl PairedStat {
     }
 }
 
+/// A per-run statistic averaged over the runs that recorded it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunStat {
+    /// Variant.
+    pub variant: String,
+    /// Statistic name (from the layout).
+    pub name: String,
+    /// Runs that recorded a finite value.
+    pub runs: usize,
+    /// Mean over those runs.
+    pub mean: f64,
+    /// Its standard error (runs are independent).
+    pub se: f64,
+}
+
 /// The result of a Monte Carlo experiment.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
@@ -384,6 +439,8 @@ pub struct Summary {
     pub consistency: Vec<ConsistencyStat>,
     /// Paired window comparisons of every pair of variants.
     pub paired: Vec<PairedStat>,
+    /// Per-run statistics averaged over runs.
+    pub run_stats: Vec<RunStat>,
 }
 
 impl Summary {
@@ -411,6 +468,12 @@ impl Summary {
                 ..p
             })
         })
+    }
+    /// The per-run statistic `name` of `variant`.
+    pub fn run_stat(&self, variant: &str, name: &str) -> Option<&RunStat> {
+        self.run_stats
+            .iter()
+            .find(|s| s.variant == variant && s.name == name)
     }
     /// The per-epoch series of `(variant, channel)`.
     pub fn series(&self, variant: &str, channel: &str) -> Option<&ChannelSeries> {

@@ -38,6 +38,43 @@ pub mod stream {
     pub const ACCEL: u64 = 4;
 }
 
+/// Per-run statistics of every filtered variant, computed from its GPS innovations
+/// (the measurement every filter shares): mean NIS (1 for a consistent filter), the Ljung-Box
+/// whiteness test over 10 lags at 5% (1 if the run's innovations are rejected as non-white,
+/// so its mean is the rejection rate, 5% for a white sequence), and the normalised lag-1
+/// autocorrelation. See `kestrel_analysis::consistency`.
+pub const RUN_STATS: [&str; 3] = [
+    "gps_nis_mean",
+    "gps_ljung_box_reject",
+    "gps_lag1_autocorrelation",
+];
+
+/// Keeps a GPS update's normalised innovation and NIS.
+fn record<const N: usize>(
+    o: &kestrel_filter::UpdateOutcome<f64, N, 1>,
+    res: &mut Vec<f64>,
+    nis: &mut Vec<f64>,
+) {
+    let inn = o.innovation();
+    res.push(inn.residual[0] / inn.s[(0, 0)].sqrt());
+    nis.push(inn.nis);
+}
+
+/// Records the per-run innovation statistics of variant `v`.
+fn innovation_stats(v: usize, residuals: &[f64], nis: &[f64], out: &mut RunRecord) {
+    use kestrel_analysis::consistency::{autocorrelation_test, ljung_box};
+    if nis.is_empty() {
+        return;
+    }
+    out.set_run_stat(v, 0, nis.iter().sum::<f64>() / nis.len() as f64);
+    if let Ok(t) = ljung_box(residuals, 10, 0.05) {
+        out.set_run_stat(v, 1, if t.pass { 0.0 } else { 1.0 });
+    }
+    if let Ok(t) = autocorrelation_test(residuals, 1, 0.05) {
+        out.set_run_stat(v, 2, t.statistic);
+    }
+}
+
 /// Errors of a run.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -251,6 +288,7 @@ impl VerticalExperiment {
                 source,
             }
         };
+        let (mut res, mut nis) = (Vec::new(), Vec::new());
         for j in 0..=r.baro_epochs {
             let t = j as f64 * bdt;
             if j > 0 {
@@ -262,13 +300,15 @@ impl VerticalExperiment {
             kf.update(&baro_m, &ins.h, &Vector1::new(ins.h - s.baro[j]), None)
                 .map_err(fail(t))?;
             if j % r.baro_per_gps == 0 {
-                kf.update(
-                    &gps_m,
-                    &(),
-                    &Vector1::new(ins.h - s.gps[j / r.baro_per_gps]),
-                    None,
-                )
-                .map_err(fail(t))?;
+                let o = kf
+                    .update(
+                        &gps_m,
+                        &(),
+                        &Vector1::new(ins.h - s.gps[j / r.baro_per_gps]),
+                        None,
+                    )
+                    .map_err(fail(t))?;
+                record(&o, &mut res, &mut nis);
             }
             if feedback {
                 let c = kf.reset(&[0, 1]).map_err(fail(t))?;
@@ -289,6 +329,7 @@ impl VerticalExperiment {
             );
             out.set_nees(v, j, nees(&(truth - x), &p));
         }
+        innovation_stats(v, &res, &nis, out);
         Ok(())
     }
 
@@ -322,6 +363,7 @@ impl VerticalExperiment {
                 source,
             }
         };
+        let (mut res, mut nis) = (Vec::new(), Vec::new());
         for j in 0..=r.baro_epochs {
             let t = j as f64 * bdt;
             if j > 0 {
@@ -341,13 +383,15 @@ impl VerticalExperiment {
                 b_c *= decay;
             }
             if filtered && j % r.baro_per_gps == 0 {
-                kf.update(
-                    &gps_m,
-                    &(),
-                    &Vector1::new(lp.channel.h - s.gps[j / r.baro_per_gps]),
-                    None,
-                )
-                .map_err(fail(t))?;
+                let o = kf
+                    .update(
+                        &gps_m,
+                        &(),
+                        &Vector1::new(lp.channel.h - s.gps[j / r.baro_per_gps]),
+                        None,
+                    )
+                    .map_err(fail(t))?;
+                record(&o, &mut res, &mut nis);
                 if feedback {
                     let c = kf.reset(&[0, 1, 2, 3, 4]).map_err(fail(t))?;
                     lp.correct(c[0], c[1], c[2]);
@@ -375,6 +419,7 @@ impl VerticalExperiment {
                 out.set(v, 1, j, lp.channel.v - self.truth.v[k], f64::NAN);
             }
         }
+        innovation_stats(v, &res, &nis, out);
         Ok(())
     }
 }
@@ -415,6 +460,7 @@ impl Experiment for VerticalExperiment {
                 .iter()
                 .map(|v| v.nees_dof())
                 .collect(),
+            run_stats: RUN_STATS.iter().map(|s| s.to_string()).collect(),
         }
     }
 

@@ -3,12 +3,14 @@
 //! The study of Seo, Lee & Park (IFAC 2004) on kestrel: the paper's mechanizations with
 //! feedforward and feedback compensation ([`variant`]), the Monte Carlo experiment over a
 //! trajectory ([`experiment`]), scenario files ([`scenario`]), and the reproduction with its
-//! outputs and the claim-by-claim report ([`reproduce`], [`report`]).
+//! outputs and the claim-by-claim report ([`reproduce`], [`report`]), and the observability
+//! analysis of the paper's filters ([`observability`]).
 //!
 //! This crate exists because a mechanization needs both a model (`kestrel-ins`) and a
 //! numerical form (`kestrel-filter`), while the models must not depend on the forms.
 
 pub mod experiment;
+pub mod observability;
 pub mod report;
 pub mod reproduce;
 pub mod scenario;

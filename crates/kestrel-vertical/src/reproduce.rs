@@ -190,6 +190,7 @@ pub fn write(
             "window_stats": r.summary.window_stats,
             "consistency": r.summary.consistency,
             "paired": r.summary.paired,
+            "run_stats": r.summary.run_stats,
         })).collect::<Vec<_>>(),
         "claims": claims,
         "scenario": resolved.scenario,

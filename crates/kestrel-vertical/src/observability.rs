@@ -1,0 +1,370 @@
+//! Observability of the paper's two filters: at fixed heights and along trajectories I–III.
+//!
+//! Configurations: the conventional filter with baro + GPS (eq. 3–5), with GPS only, and the
+//! proposed filter with GPS (eq. 7–8). States are scaled by their initial sigmas (table 1).
+//!
+//! - At a fixed height: the LTI analysis of `(F, H)` ([`kestrel_analysis::observability::rank_report`]).
+//! - Along a trajectory: windows of the filter steps (`Φ` at the baro rate, baro rows every
+//!   step where used, GPS rows at the GPS rate, `H` and `F` at the true height), the
+//!   finite-horizon Gramian per window, and the posterior correlation of the baro bias and
+//!   scale factor, `ρ(B, S)` of `(P0^{-1} + W)^{-1}`: |ρ| near 1 means the window cannot tell
+//!   them apart. With the conventional filter the baro measures `B + S h`: at constant height
+//!   only that sum is seen (and the bias's decay with τ separates them slowly); a height change
+//!   separates them.
+
+use faer::Mat;
+use kestrel_analysis::AnalysisError;
+use kestrel_analysis::convert::to_faer;
+use kestrel_analysis::observability::{
+    GramianReport, RankReport, Step, correlation, gramian, gramian_report, observability_matrix,
+    posterior, rank_report,
+};
+use kestrel_core::{ContinuousModel, Discretiser, VanLoan};
+use kestrel_ins::conventional::ConventionalModel;
+use kestrel_ins::proposed::ProposedModel;
+use serde::Serialize;
+
+use crate::scenario::Resolved;
+
+/// Names of the conventional filter's states.
+pub const CONVENTIONAL_STATES: [&str; 4] = ["dh", "dVz", "B", "S"];
+/// Names of the proposed filter's states.
+pub const PROPOSED_STATES: [&str; 5] = ["dh", "dVz", "da", "B", "S"];
+
+/// A filter configuration analysed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Config {
+    /// Conventional filter, baro and GPS.
+    ConventionalBaroGps,
+    /// Conventional filter, GPS only.
+    ConventionalGps,
+    /// Proposed filter, GPS.
+    ProposedGps,
+}
+
+impl Config {
+    /// All configurations.
+    pub const ALL: [Config; 3] = [
+        Config::ConventionalBaroGps,
+        Config::ConventionalGps,
+        Config::ProposedGps,
+    ];
+    /// Identifier.
+    pub fn id(self) -> &'static str {
+        match self {
+            Config::ConventionalBaroGps => "conventional-baro-gps",
+            Config::ConventionalGps => "conventional-gps",
+            Config::ProposedGps => "proposed-gps",
+        }
+    }
+    fn states(self) -> &'static [&'static str] {
+        match self {
+            Config::ProposedGps => &PROPOSED_STATES,
+            _ => &CONVENTIONAL_STATES,
+        }
+    }
+}
+
+/// The LTI analysis of one configuration at one height.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AtHeight {
+    /// Configuration.
+    pub config: Config,
+    /// Height, m.
+    pub height: f64,
+    /// State names.
+    pub states: Vec<&'static str>,
+    /// The rank analysis.
+    pub report: RankReport,
+}
+
+/// One window along a trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WindowResult {
+    /// Window start, s.
+    pub start: f64,
+    /// Window end, s.
+    pub end: f64,
+    /// Height change over the window, m.
+    pub height_change: f64,
+    /// Gramian analysis in scaled coordinates.
+    pub gramian: GramianReport,
+    /// Posterior correlation of `B` and `S` (prior: the initial sigmas).
+    pub rho_bias_scale: f64,
+    /// Posterior sigmas of every state (prior + window information).
+    pub posterior_sigma: Vec<f64>,
+}
+
+/// One configuration along one trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AlongTrajectory {
+    /// Configuration.
+    pub config: Config,
+    /// Trajectory.
+    pub trajectory: String,
+    /// State names.
+    pub states: Vec<&'static str>,
+    /// Windows.
+    pub windows: Vec<WindowResult>,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// At fixed heights.
+    pub at_heights: Vec<AtHeight>,
+    /// Along trajectories.
+    pub along: Vec<AlongTrajectory>,
+    /// Window length, s.
+    pub window: f64,
+}
+
+fn diag(v: &[f64]) -> Mat<f64> {
+    Mat::from_fn(v.len(), v.len(), |i, j| if i == j { v[i] } else { 0.0 })
+}
+
+fn scales(r: &Resolved, config: Config) -> Vec<f64> {
+    let sc = &r.scenario;
+    match config {
+        Config::ProposedGps => vec![
+            sc.initial.height_sigma,
+            sc.initial.velocity_sigma,
+            sc.initial.compensator_sigma,
+            sc.baro.bias_initial_sigma,
+            sc.baro.scale_sigma,
+        ],
+        _ => vec![
+            sc.initial.height_sigma,
+            sc.initial.velocity_sigma,
+            sc.baro.bias_initial_sigma,
+            sc.baro.scale_sigma,
+        ],
+    }
+}
+
+fn h_rows(config: Config, h: f64, with_baro: bool) -> Vec<(Vec<f64>, f64)> {
+    // (row, variance) pairs; the variances are filled in by the caller.
+    match config {
+        Config::ConventionalBaroGps if with_baro => vec![
+            (vec![1.0, 0.0, -1.0, -h], 0.0),
+            (vec![1.0, 0.0, 0.0, 0.0], 1.0),
+        ],
+        Config::ConventionalBaroGps => vec![(vec![1.0, 0.0, -1.0, -h], 0.0)],
+        Config::ConventionalGps => vec![(vec![1.0, 0.0, 0.0, 0.0], 1.0)],
+        Config::ProposedGps => vec![(vec![1.0, 0.0, 0.0, 0.0, 0.0], 1.0)],
+    }
+}
+
+/// The LTI analysis at a height.
+pub fn at_height(r: &Resolved, config: Config, h: f64) -> Result<AtHeight, AnalysisError> {
+    let sc = &r.scenario;
+    let f: Mat<f64> = match config {
+        Config::ProposedGps => to_faer(&ContinuousModel::<f64, 5, 3>::f(
+            &ProposedModel::new(r.gains, &sc.baro, &sc.accel, r.baro_dt()),
+            &h,
+        )),
+        _ => to_faer(&ContinuousModel::<f64, 4, 2>::f(
+            &ConventionalModel::new(&sc.baro, &sc.accel),
+            &(),
+        )),
+    };
+    let rows = h_rows(config, h, true);
+    let hm = Mat::from_fn(rows.len(), f.ncols(), |i, j| rows[i].0[j]);
+    let o = observability_matrix(&f, &hm)?;
+    Ok(AtHeight {
+        config,
+        height: h,
+        states: config.states().to_vec(),
+        report: rank_report(&o, &scales(r, config), 1e-3)?,
+    })
+}
+
+/// The windowed analysis along trajectory `index`.
+pub fn along(
+    r: &Resolved,
+    config: Config,
+    index: usize,
+    window: f64,
+) -> Result<AlongTrajectory, AnalysisError> {
+    let sc = &r.scenario;
+    let traj = &r.trajectories[index];
+    let truth = traj
+        .sample(r.ins_dt(), r.baro_epochs * r.ins_per_baro)
+        .map_err(|_| AnalysisError::InvalidParameter {
+            name: "trajectory",
+            reason: "does not fit the INS grid",
+        })?;
+    let bdt = r.baro_dt();
+    let per_window = (window / bdt).round() as usize;
+    if per_window == 0 || per_window > r.baro_epochs {
+        return Err(AnalysisError::InvalidParameter {
+            name: "window",
+            reason: "must be at least one baro interval and at most the duration",
+        });
+    }
+    let (rb, rg) = (sc.baro.noise_sigma.powi(2), sc.gps.noise_sigma.powi(2));
+    let conv = ConventionalModel::new(&sc.baro, &sc.accel);
+    let conv_phi = to_faer(
+        &VanLoan
+            .discretise_model(&conv, &(), bdt)
+            .map_err(|_| AnalysisError::InvalidParameter {
+                name: "model",
+                reason: "discretisation failed",
+            })?
+            .step
+            .phi,
+    );
+    let prop = ProposedModel::new(r.gains, &sc.baro, &sc.accel, bdt);
+    let affine = prop
+        .affine_step::<f64>(bdt)
+        .map_err(|_| AnalysisError::InvalidParameter {
+            name: "model",
+            reason: "discretisation failed",
+        })?;
+    let s = scales(r, config);
+    let p0 = diag(&s.iter().map(|x| x * x).collect::<Vec<_>>());
+    let (ib, is) = match config {
+        Config::ProposedGps => (3, 4),
+        _ => (2, 3),
+    };
+    let mut windows = Vec::new();
+    let mut j0 = 0;
+    while j0 + per_window <= r.baro_epochs {
+        let mut steps = Vec::with_capacity(per_window);
+        for j in j0..j0 + per_window {
+            let h = truth.h[j * r.ins_per_baro];
+            let gps = j % r.baro_per_gps == 0;
+            let phi = match config {
+                Config::ProposedGps => to_faer(&affine.at(h).phi),
+                _ => conv_phi.clone(),
+            };
+            let mut rows = h_rows(config, h, gps);
+            if !gps && config != Config::ConventionalBaroGps {
+                rows.clear();
+            }
+            let n = phi.ncols();
+            let (hm, rm) = if rows.is_empty() {
+                (Mat::<f64>::zeros(1, n), diag(&[1.0]))
+            } else {
+                let var: Vec<f64> = rows
+                    .iter()
+                    .map(|(_, g)| if *g == 0.0 { rb } else { rg })
+                    .collect();
+                (Mat::from_fn(rows.len(), n, |i, k| rows[i].0[k]), diag(&var))
+            };
+            steps.push(Step { phi, h: hm, r: rm });
+        }
+        let w = gramian(&steps)?;
+        let post = posterior(&p0, &w)?;
+        let h_start = truth.h[j0 * r.ins_per_baro];
+        let h_end = truth.h[(j0 + per_window) * r.ins_per_baro];
+        windows.push(WindowResult {
+            start: j0 as f64 * bdt,
+            end: (j0 + per_window) as f64 * bdt,
+            height_change: h_end - h_start,
+            gramian: gramian_report(&w, &s)?,
+            rho_bias_scale: correlation(&post, ib, is)?,
+            posterior_sigma: (0..post.nrows()).map(|i| post[(i, i)].sqrt()).collect(),
+        });
+        j0 += per_window;
+    }
+    Ok(AlongTrajectory {
+        config,
+        trajectory: traj.name.clone(),
+        states: config.states().to_vec(),
+        windows,
+    })
+}
+
+/// The full report: every configuration at `heights` and along every trajectory.
+pub fn report(r: &Resolved, heights: &[f64], window: f64) -> Result<Report, AnalysisError> {
+    let mut at_heights = Vec::new();
+    for &h in heights {
+        for c in Config::ALL {
+            at_heights.push(at_height(r, c, h)?);
+        }
+    }
+    let mut al = Vec::new();
+    for i in 0..r.trajectories.len() {
+        for c in Config::ALL {
+            al.push(along(r, c, i, window)?);
+        }
+    }
+    Ok(Report {
+        at_heights,
+        along: al,
+        window,
+    })
+}
+
+fn fmt_dir(v: &[f64], names: &[&str]) -> String {
+    let mut parts: Vec<(f64, String)> = v
+        .iter()
+        .zip(names)
+        .filter(|(x, _)| x.abs() >= 0.05)
+        .map(|(x, n)| (x.abs(), format!("{x:+.2} {n}")))
+        .collect();
+    parts.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+    parts
+        .into_iter()
+        .map(|p| p.1)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The report as text.
+pub fn text(rep: &Report) -> String {
+    let mut s = String::new();
+    s.push_str(
+        "Observability of the vertical-channel filters (states scaled by their initial sigmas)\n\n",
+    );
+    s.push_str("At fixed heights (LTI):\n");
+    s.push_str(&format!(
+        "{:<24} {:>7} {:>5} {:>10}  {:<40} {}\n",
+        "configuration", "h [m]", "rank", "condition", "singular values", "weakest direction"
+    ));
+    for a in &rep.at_heights {
+        let sv: Vec<String> = a
+            .report
+            .singular_values
+            .iter()
+            .map(|x| format!("{x:.2e}"))
+            .collect();
+        s.push_str(&format!(
+            "{:<24} {:>7.0} {:>5} {:>10.2e}  {:<40} {}\n",
+            a.config.id(),
+            a.height,
+            a.report.rank,
+            a.report.condition,
+            sv.join(" "),
+            fmt_dir(&a.report.weakest_direction, &a.states)
+        ));
+    }
+    s.push_str(&format!("\nAlong trajectories ({} s windows; ρ(B,S) is the posterior bias/scale-factor correlation):\n", rep.window));
+    for t in &rep.along {
+        s.push_str(&format!("\n{} / {}\n", t.trajectory, t.config.id()));
+        s.push_str(&format!(
+            "{:>12} {:>9} {:>10} {:>8}  {:<30} {}\n",
+            "window [s]", "Δh [m]", "condition", "ρ(B,S)", "posterior σ", "weakest direction"
+        ));
+        for w in &t.windows {
+            let ps: Vec<String> = w
+                .posterior_sigma
+                .iter()
+                .map(|x| format!("{x:.3}"))
+                .collect();
+            s.push_str(&format!(
+                "{:>5.0}-{:<6.0} {:>9.0} {:>10.2e} {:>8.4}  {:<30} {}\n",
+                w.start,
+                w.end,
+                w.height_change,
+                w.gramian.condition,
+                w.rho_bias_scale,
+                ps.join(" "),
+                fmt_dir(&w.gramian.weakest_direction, &t.states)
+            ));
+        }
+    }
+    s
+}

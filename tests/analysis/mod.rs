@@ -1,0 +1,4 @@
+//! Observability and consistency analysis against analytic cases.
+
+mod consistency;
+mod observability;
