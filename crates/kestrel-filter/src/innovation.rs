@@ -69,15 +69,35 @@ impl<T: Scalar> Gate<T> {
     }
 }
 
-/// Analyses `S` and `ν`: returns `(S^{-1}, NIS, rcond)` or the typed failure.
+/// How `S^{-1}` is applied: closed form for a scalar, Cholesky solves otherwise (solve,
+/// don't invert).
+pub(crate) enum SSolver<T: Scalar, const M: usize> {
+    /// `1/s`.
+    Scalar(T),
+    /// The Cholesky factor of `S`.
+    Cholesky(Cholesky<T, nalgebra::Const<M>>),
+}
+
+impl<T: Scalar, const M: usize> SSolver<T, M> {
+    /// `S^{-1} B`.
+    #[inline]
+    pub(crate) fn solve<const C: usize>(&self, b: &SMatrix<T, M, C>) -> SMatrix<T, M, C> {
+        match self {
+            SSolver::Scalar(inv) => b * *inv,
+            SSolver::Cholesky(ch) => ch.solve(b),
+        }
+    }
+}
+
+/// Analyses `S` and `ν`: returns `(solver for S, NIS, rcond)` or the typed failure.
 ///
-/// For `M = 1` the analysis is closed-form (`rcond = 1`, `S^{-1} = 1/s`); otherwise the
-/// eigenvalues decide singularity and a Cholesky factorisation solves.
+/// For `M = 1` the analysis is closed-form (`rcond = 1`); otherwise the eigenvalues decide
+/// singularity and a Cholesky factorisation solves.
 #[inline]
 pub(crate) fn analyse<T: Scalar, const M: usize>(
     residual: &SVector<T, M>,
     s: &SMatrix<T, M, M>,
-) -> Result<(SMatrix<T, M, M>, T, T), FilterError> {
+) -> Result<(SSolver<T, M>, T, T), FilterError> {
     if !all_finite(residual) {
         return Err(FilterError::NonFinite { what: "innovation" });
     }
@@ -95,7 +115,7 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
         }
         let inv = T::one() / s0;
         let nis = residual[0] * residual[0] * inv;
-        return Ok((SMatrix::<T, M, M>::from_element(inv), nis, T::one()));
+        return Ok((SSolver::Scalar(inv), nis, T::one()));
     }
     let ev = symmetric_eigenvalues(s);
     let (lo, hi) = (ev[0], ev[M - 1]);
@@ -115,10 +135,8 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
     let chol = Cholesky::new(*s).ok_or(FilterError::NotPositiveDefiniteInnovation {
         min_eigenvalue: to_f64(lo),
     })?;
-    // S^{-1} from the factor (M is small; the gain and NIS both need it).
-    let s_inv = chol.inverse();
-    let nis = residual.dot(&(s_inv * residual));
-    Ok((s_inv, nis, rcond))
+    let nis = residual.dot(&chol.solve(residual));
+    Ok((SSolver::Cholesky(chol), nis, rcond))
 }
 
 /// Cholesky factor `L` of `R = L L^T` for whitening vector measurements.

@@ -172,10 +172,9 @@ pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
 ) -> Result<(Innovation<T, N, M>, bool), FilterError> {
     check_inputs(&residual, h, r)?;
     let s = h * pht + r;
-    let (s_inv, nis, rcond) = analyse(&residual, &s)?;
-    // K = P H^T S^{-1}. S^{-1} is formed from its Cholesky factor only after the singularity
-    // test has passed (rcond > M ε), so its relative error is bounded by ε / rcond.
-    let gain = pht * s_inv;
+    let (solver, nis, rcond) = analyse(&residual, &s)?;
+    // K = P H^T S^{-1} = (S^{-1} H P)^T: solve, don't invert.
+    let gain = solver.solve(&pht.transpose()).transpose();
     Ok((
         Innovation {
             residual,
