@@ -159,7 +159,11 @@ impl VerticalExperiment {
         let p0_prop = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::<f64, 5>::from_row_slice(&[
             i.height_sigma.powi(2),
             i.velocity_sigma.powi(2),
-            i.compensator_sigma.powi(2) + sc.accel.bias_sigma.powi(2),
+            if resolved.gains.k3 == 0.0 {
+                0.0
+            } else {
+                i.compensator_sigma.powi(2)
+            } + sc.accel.bias_sigma.powi(2),
             sc.baro.bias_initial_sigma.powi(2),
             sc.baro.scale_sigma.powi(2),
         ]));
@@ -347,7 +351,13 @@ impl VerticalExperiment {
             r.gains,
             self.truth.h[0] + s.initial[0],
             self.truth.v[0] + s.initial[1],
-            s.accel_bias + s.initial[2],
+            // A second-order loop (K3 = 0) has no compensator: a stays 0, and the filter's δa
+            // is then the negated accelerometer bias.
+            if r.gains.k3 == 0.0 {
+                0.0
+            } else {
+                s.accel_bias + s.initial[2]
+            },
             sc.run.baro_hold,
         );
         let filtered = variant != Variant::BaroLoop;
