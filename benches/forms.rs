@@ -86,61 +86,79 @@ mod peers {
     }
 }
 
-fn check_same_estimates() {
-    let (phi, q) = Bench5::step::<f64>();
-    let sensor = Bench5::sensor::<f64>();
-    let (x0, p0) = Bench5::prior::<f64>();
-    let steps = 2000;
-    let step = DiscreteStep::new(phi, q).unwrap();
-
-    let mut ours: Vec<(String, SVector<f64, 5>, SMatrix<f64, 5, 5>)> = Vec::new();
-    for form in FormKind::ALL {
-        let mut f = AnyFilter::new(form, x0, p0, UpdateMode::Batch).unwrap();
-        for k in 0..steps {
-            f.predict(&step).unwrap();
-            f.update(&sensor, &(), &Vector1::new(Bench5::measurement(k)), None)
-                .unwrap();
-        }
-        ours.push((form.id().into(), *f.state(), f.covariance()));
-    }
-    let mut hw = HandWritten { x: x0, p: p0 };
-    for k in 0..steps {
-        hw.step(&phi, &q, &sensor.h, 225.0, Bench5::measurement(k));
-    }
-    ours.push(("hand-written".into(), hw.x, hw.p));
-
+/// Each implementation run over a measurement sequence from the prior: one function per
+/// library, used both by the same-estimate check and by the timed benchmark.
+mod run {
+    use super::*;
     use adskalman::{
         CovarianceUpdateMethod, ObservationModel, StateAndCovariance,
         TransitionModelLinearNoControl,
     };
-    let motion = peers::Motion {
-        f: phi,
-        ft: phi.transpose(),
-        q,
-    };
-    let obs = peers::Obs {
-        h: sensor.h,
-        ht: sensor.h.transpose(),
-        r: Matrix1::new(225.0),
-    };
-    for (name, method) in [
-        ("adskalman", CovarianceUpdateMethod::OptimalKalman),
-        ("adskalman-joseph", CovarianceUpdateMethod::JosephForm),
-    ] {
-        let mut est = StateAndCovariance::new(x0, p0);
-        for k in 0..steps {
-            let prior = motion.predict(&est);
-            est = obs
-                .update(&prior, &Vector1::new(Bench5::measurement(k)), method)
-                .unwrap();
+    use bayes_estimate::estimators::ud::UDState;
+    use bayes_estimate::models::{KalmanEstimator, KalmanState};
+    use bayes_estimate::noise::{CoupledNoise, UncorrelatedNoise};
+
+    pub type Estimate = (SVector<f64, 5>, SMatrix<f64, 5, 5>);
+
+    pub fn kestrel(form: FormKind, step: &DiscreteStep<f64, 5>, zs: &[f64]) -> Estimate {
+        let (x0, p0) = Bench5::prior::<f64>();
+        let sensor = Bench5::sensor::<f64>();
+        let mut f = AnyFilter::new(form, x0, p0, UpdateMode::Batch).unwrap();
+        for &z in zs {
+            f.predict(step).unwrap();
+            f.update(&sensor, &(), &Vector1::new(z), None).unwrap();
         }
-        ours.push((name.into(), *est.state(), *est.covariance()));
+        (*f.state(), f.covariance())
     }
-    {
-        use bayes_estimate::estimators::ud::UDState;
-        use bayes_estimate::models::{KalmanEstimator, KalmanState};
-        use bayes_estimate::noise::{CoupledNoise, UncorrelatedNoise};
-        let mut ud = UDState::<f64, U5>::try_from(KalmanState { x: x0, X: p0 }).unwrap();
+
+    pub fn hand_written(phi: &SMatrix<f64, 5, 5>, q: &SMatrix<f64, 5, 5>, zs: &[f64]) -> Estimate {
+        let (x0, p0) = Bench5::prior::<f64>();
+        let h = Bench5::sensor::<f64>().h;
+        let mut hw = HandWritten { x: x0, p: p0 };
+        for &z in zs {
+            hw.step(phi, q, &h, 225.0, z);
+        }
+        (hw.x, hw.p)
+    }
+
+    pub fn adskalman(
+        phi: &SMatrix<f64, 5, 5>,
+        q: &SMatrix<f64, 5, 5>,
+        joseph: bool,
+        zs: &[f64],
+    ) -> Estimate {
+        let (x0, p0) = Bench5::prior::<f64>();
+        let h = Bench5::sensor::<f64>().h;
+        let motion = peers::Motion {
+            f: *phi,
+            ft: phi.transpose(),
+            q: *q,
+        };
+        let obs = peers::Obs {
+            h,
+            ht: h.transpose(),
+            r: Matrix1::new(225.0),
+        };
+        let method = if joseph {
+            CovarianceUpdateMethod::JosephForm
+        } else {
+            CovarianceUpdateMethod::OptimalKalman
+        };
+        let mut est = StateAndCovariance::new(x0, p0);
+        for &z in zs {
+            let prior = motion.predict(&est);
+            est = obs.update(&prior, &Vector1::new(z), method).unwrap();
+        }
+        (*est.state(), *est.covariance())
+    }
+
+    pub fn bayes_estimate_ud(
+        phi: &SMatrix<f64, 5, 5>,
+        q: &SMatrix<f64, 5, 5>,
+        zs: &[f64],
+    ) -> Estimate {
+        let (x0, p0) = Bench5::prior::<f64>();
+        let h = Bench5::sensor::<f64>().h;
         let noise = CoupledNoise {
             q: SVector::<f64, 5>::from_fn(|i, _| q[(i, i)]),
             G: SMatrix::<f64, 5, 5>::identity(),
@@ -148,23 +166,51 @@ fn check_same_estimates() {
         let obs_noise = UncorrelatedNoise {
             q: Vector1::new(225.0),
         };
+        let mut ud = UDState::<f64, U5>::try_from(KalmanState { x: x0, X: p0 }).unwrap();
         let mut scratch = ud.new_predict_scratch(U5);
         let mut oscratch = ud.new_observe_scratch();
-        for k in 0..steps {
+        for &z in zs {
             let xp = phi * ud.x;
-            ud.predict_use_scratch(&mut scratch, &xp, &phi, &noise)
+            ud.predict_use_scratch(&mut scratch, &xp, phi, &noise)
                 .unwrap();
-            let s = Vector1::new(Bench5::measurement(k) - (sensor.h * ud.x)[(0, 0)]);
-            ud.observe_innovation_use_scratch(&mut oscratch, &s, &sensor.h, &obs_noise)
+            let s = Vector1::new(z - (h * ud.x)[(0, 0)]);
+            ud.observe_innovation_use_scratch(&mut oscratch, &s, &h, &obs_noise)
                 .unwrap();
         }
         let ks = ud.kalman_state().unwrap();
-        ours.push(("bayes_estimate-ud".into(), ks.x, ks.X));
+        (ks.x, ks.X)
     }
-    // The steady-state P of this model has κ ≈ 1e9 (the scale-factor state is nearly
-    // unobservable); the implementations agree to ε κ ≈ 2e-7 relative, we require 1e-6.
-    let (_, xr, pr) = &ours[0];
-    for (name, x, p) in &ours[1..] {
+}
+
+fn bench5(c: &mut Criterion) {
+    let (phi, q) = Bench5::step::<f64>();
+    let step = DiscreteStep::new(phi, q).unwrap();
+
+    // Same estimate first: 2000 steps through every implementation. The steady-state P of this
+    // model has κ ≈ 1e9 (the scale-factor state is nearly unobservable); the implementations
+    // agree to ε κ ≈ 2e-7 relative, we require 1e-6.
+    let long: Vec<f64> = (0..2000).map(Bench5::measurement).collect();
+    let mut all: Vec<(String, run::Estimate)> = FormKind::ALL
+        .iter()
+        .map(|f| {
+            (
+                format!("kestrel-{}", f.id()),
+                run::kestrel(*f, &step, &long),
+            )
+        })
+        .collect();
+    all.push(("hand-written".into(), run::hand_written(&phi, &q, &long)));
+    all.push(("adskalman".into(), run::adskalman(&phi, &q, false, &long)));
+    all.push((
+        "adskalman-joseph".into(),
+        run::adskalman(&phi, &q, true, &long),
+    ));
+    all.push((
+        "bayes_estimate-ud".into(),
+        run::bayes_estimate_ud(&phi, &q, &long),
+    ));
+    let (_, (xr, pr)) = &all[0];
+    for (name, (x, p)) in &all[1..] {
         let dx = (x - xr).norm() / xr.norm();
         let dp = (p - pr).norm() / pr.norm();
         assert!(
@@ -172,99 +218,27 @@ fn check_same_estimates() {
             "{name} disagrees with kestrel: dx {dx:e}, dP {dp:e}"
         );
     }
-}
 
-fn bench5(c: &mut Criterion) {
-    check_same_estimates();
-    let (phi, q) = Bench5::step::<f64>();
-    let sensor = Bench5::sensor::<f64>();
-    let (x0, p0) = Bench5::prior::<f64>();
-    let step = DiscreteStep::new(phi, q).unwrap();
     let zs: Vec<f64> = (0..STEPS_PER_ITER).map(Bench5::measurement).collect();
     let mut g = c.benchmark_group("bench5");
     g.throughput(criterion::Throughput::Elements(STEPS_PER_ITER as u64));
-
     g.bench_function("hand-written", |b| {
-        b.iter(|| {
-            let mut hw = HandWritten { x: x0, p: p0 };
-            for &z in &zs {
-                hw.step(&phi, &q, &sensor.h, 225.0, z);
-            }
-            black_box(hw.x)
-        })
+        b.iter(|| black_box(run::hand_written(&phi, &q, &zs)))
     });
     for form in FormKind::ALL {
         g.bench_function(format!("kestrel-{}", form.id()), |b| {
-            let f0 = AnyFilter::new(form, x0, p0, UpdateMode::Batch).unwrap();
-            b.iter(|| {
-                let mut f = f0.clone();
-                for &z in &zs {
-                    f.predict(&step).unwrap();
-                    f.update(&sensor, &(), &Vector1::new(z), None).unwrap();
-                }
-                black_box(*f.state())
-            })
+            b.iter(|| black_box(run::kestrel(form, &step, &zs)))
         });
     }
-    {
-        use adskalman::{
-            CovarianceUpdateMethod, ObservationModel, StateAndCovariance,
-            TransitionModelLinearNoControl,
-        };
-        let motion = peers::Motion {
-            f: phi,
-            ft: phi.transpose(),
-            q,
-        };
-        let obs = peers::Obs {
-            h: sensor.h,
-            ht: sensor.h.transpose(),
-            r: Matrix1::new(225.0),
-        };
-        for (name, method) in [
-            ("adskalman", CovarianceUpdateMethod::OptimalKalman),
-            ("adskalman-joseph", CovarianceUpdateMethod::JosephForm),
-        ] {
-            g.bench_function(name, |b| {
-                b.iter(|| {
-                    let mut est = StateAndCovariance::new(x0, p0);
-                    for &z in &zs {
-                        let prior = motion.predict(&est);
-                        est = obs.update(&prior, &Vector1::new(z), method).unwrap();
-                    }
-                    black_box(*est.state())
-                })
-            });
-        }
-    }
-    {
-        use bayes_estimate::estimators::ud::UDState;
-        use bayes_estimate::models::KalmanState;
-        use bayes_estimate::noise::{CoupledNoise, UncorrelatedNoise};
-        let noise = CoupledNoise {
-            q: SVector::<f64, 5>::from_fn(|i, _| q[(i, i)]),
-            G: SMatrix::<f64, 5, 5>::identity(),
-        };
-        let obs_noise = UncorrelatedNoise {
-            q: Vector1::new(225.0),
-        };
-        g.bench_function("bayes_estimate-ud", |b| {
-            b.iter(|| {
-                let mut ud = UDState::<f64, U5>::try_from(KalmanState { x: x0, X: p0 }).unwrap();
-                let mut scratch = ud.new_predict_scratch(U5);
-                let mut oscratch = ud.new_observe_scratch();
-                for &z in &zs {
-                    let xp = phi * ud.x;
-                    ud.predict_use_scratch(&mut scratch, &xp, &phi, &noise)
-                        .unwrap();
-                    let s = Vector1::new(z - (sensor.h * ud.x)[(0, 0)]);
-                    ud.observe_innovation_use_scratch(&mut oscratch, &s, &sensor.h, &obs_noise)
-                        .unwrap();
-                }
-                black_box(ud.x)
-            })
-        });
-    }
+    g.bench_function("adskalman", |b| {
+        b.iter(|| black_box(run::adskalman(&phi, &q, false, &zs)))
+    });
+    g.bench_function("adskalman-joseph", |b| {
+        b.iter(|| black_box(run::adskalman(&phi, &q, true, &zs)))
+    });
+    g.bench_function("bayes_estimate-ud", |b| {
+        b.iter(|| black_box(run::bayes_estimate_ud(&phi, &q, &zs)))
+    });
     g.finish();
 }
 
