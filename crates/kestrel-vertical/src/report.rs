@@ -229,19 +229,37 @@ pub fn evaluate(results: &[TrajectoryResult]) -> Vec<Claim> {
         for (var, want) in [(PF, 1.0), (PB, -1.0)] {
             if let Some(s) = r.summary.series(var, "altitude") {
                 let rho = pearson(&s.rms[k0..], &r.height[k0..]);
-                ok.push(rho * want > 0.3);
+                // A dependence counts when the correlation has the claimed sign and is at
+                // least moderate (|ρ| > 0.3): a definition, stated in the report.
+                ok.push((var, r.name.clone(), rho * want > 0.3));
                 ev.push(format!("{}: correlation of {var} altitude RMS with height (t >= 100 s): {rho:+.2} (paper: {})", r.name, if want > 0.0 { "positive" } else { "negative" }));
             }
         }
     }
     let v = if ok.is_empty() {
         "not evaluated (no height change)".to_string()
-    } else if ok.iter().all(|&b| b) {
+    } else if ok.iter().all(|o| o.2) {
         "holds".into()
-    } else if ok.iter().any(|&b| b) {
-        "holds in part".into()
-    } else {
+    } else if ok.iter().all(|o| !o.2) {
         "not reproduced".into()
+    } else {
+        let part = |var: &str| {
+            let on: Vec<&str> = ok
+                .iter()
+                .filter(|o| o.0 == var && o.2)
+                .map(|o| o.1.as_str())
+                .collect();
+            if on.is_empty() {
+                format!("not reproduced for {var}")
+            } else {
+                format!("holds for {var} on {}", on.join(", "))
+            }
+        };
+        format!(
+            "holds in part: {}; {} (a dependence counts at |ρ| > 0.3 with the claimed sign)",
+            part(PF),
+            part(PB)
+        )
     };
     claims.push(Claim { id: "v", statement: "The altitude error depends on the height: growing with it in feedforward, the opposite in feedback.", evidence: ev, verdict: v });
     claims
