@@ -19,11 +19,12 @@ use kestrel_ins::channel::{DampingLoop, VerticalChannel};
 use kestrel_ins::constants::gravity;
 use kestrel_ins::conventional::{BaroMeasurement, ConventionalModel, GpsMeasurement};
 use kestrel_ins::proposed::{AffineStep, ProposedModel};
+use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
 use kestrel_ins::trajectory::{Trajectory, TruthSamples};
 use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank};
 use nalgebra::{Cholesky, SMatrix, SVector, Vector1};
 
-use crate::scenario::Resolved;
+use crate::scenario::{Initial, Resolved};
 use crate::variant::Variant;
 
 /// Noise-source stream identifiers (see [`kestrel_sim::seed`]).
@@ -195,23 +196,44 @@ impl VerticalExperiment {
 
     /// Simulates the sensors of one run.
     pub fn sensors(&self, seeds: SeedBank) -> SensorData {
-        let sc = &self.resolved.scenario;
         let r = &self.resolved;
-        let k = if self.noisy { 1.0 } else { 0.0 };
+        let sc = &r.scenario;
+        // The noiseless check flies the same code with every sigma zero (the streams are
+        // drawn all the same, so they stay aligned).
+        let (baro_m, gps_m, accel_m, init) = if self.noisy {
+            (sc.baro, sc.gps, sc.accel, sc.initial)
+        } else {
+            (
+                Barometer {
+                    noise_sigma: 0.0,
+                    bias_driving_sigma: 0.0,
+                    bias_initial_sigma: 0.0,
+                    scale_sigma: 0.0,
+                    ..sc.baro
+                },
+                Gps { noise_sigma: 0.0 },
+                Accelerometer {
+                    noise_sigma: 0.0,
+                    bias_sigma: 0.0,
+                },
+                Initial {
+                    height_sigma: 0.0,
+                    velocity_sigma: 0.0,
+                    compensator_sigma: 0.0,
+                },
+            )
+        };
         let mut rng = seeds.rng(stream::INITIAL);
         let initial = [
-            k * white(sc.initial.height_sigma, &mut rng),
-            k * white(sc.initial.velocity_sigma, &mut rng),
-            k * white(sc.initial.compensator_sigma, &mut rng),
+            white(init.height_sigma, &mut rng),
+            white(init.velocity_sigma, &mut rng),
+            white(init.compensator_sigma, &mut rng),
         ];
-        let mut baro_state = sc.baro.draw(&mut rng);
-        baro_state.bias *= k;
-        baro_state.scale *= k;
+        let mut baro_state = baro_m.draw(&mut rng);
 
         let mut rng = seeds.rng(stream::ACCEL);
-        let accel_bias = k * white(sc.accel.bias_sigma, &mut rng);
-        let dt = r.ins_dt();
-        let s_acc = k * sc.accel.sample_sigma(dt);
+        let accel_bias = white(accel_m.bias_sigma, &mut rng);
+        let s_acc = accel_m.sample_sigma(r.ins_dt());
         let f = (0..self.truth.a.len())
             .map(|i| {
                 self.truth.a[i] + gravity(self.truth.h[i]) + accel_bias + white(s_acc, &mut rng)
@@ -219,29 +241,18 @@ impl VerticalExperiment {
             .collect();
 
         let mut rng = seeds.rng(stream::BARO);
-        let process = sc.baro.bias_process();
-        let bdt = r.baro_dt();
         let mut baro = Vec::with_capacity(r.baro_epochs + 1);
         let mut bias = Vec::with_capacity(r.baro_epochs + 1);
         for j in 0..=r.baro_epochs {
             if j > 0 {
-                let b = process.step(baro_state.bias, bdt, &mut rng);
-                baro_state.bias = if self.noisy { b } else { 0.0 };
+                baro_m.propagate(&mut baro_state, r.baro_dt(), &mut rng);
             }
-            let h = self.truth.h[j * r.ins_per_baro];
             bias.push(baro_state.bias);
-            baro.push(
-                h + baro_state.bias
-                    + baro_state.scale * h
-                    + k * white(sc.baro.noise_sigma, &mut rng),
-            );
+            baro.push(baro_m.measure(&baro_state, self.truth.h[j * r.ins_per_baro], &mut rng));
         }
         let mut rng = seeds.rng(stream::GPS);
         let gps = (0..=r.baro_epochs / r.baro_per_gps)
-            .map(|g| {
-                self.truth.h[g * r.baro_per_gps * r.ins_per_baro]
-                    + k * white(sc.gps.noise_sigma, &mut rng)
-            })
+            .map(|g| gps_m.measure(self.truth.h[g * r.baro_per_gps * r.ins_per_baro], &mut rng))
             .collect();
         SensorData {
             f,
