@@ -4,6 +4,7 @@
 mod baro_hold;
 mod consistency;
 mod determinism;
+mod forms_agree;
 mod gains;
 mod noiseless;
 mod observability;
