@@ -42,6 +42,19 @@ pub fn all_finite<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C
     !((acc[0] + acc[1]) + (acc[2] + acc[3])).is_nan()
 }
 
+/// Whether every off-diagonal entry is exactly zero (branch-free: this runs on every predict
+/// of the factored forms, which use a diagonal `Q_d` without factorising it).
+#[inline]
+pub fn is_diagonal<T: Scalar, const N: usize>(m: &SMatrix<T, N, N>) -> bool {
+    let mut off = false;
+    for j in 0..N {
+        for i in 0..N {
+            off |= (i != j) & (m[(i, j)] != T::zero());
+        }
+    }
+    !off
+}
+
 /// Relative asymmetry `||A - A^T||_F / ||A||_F` (0 for the zero matrix).
 pub fn asymmetry<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
     let norm = a.norm();
@@ -121,6 +134,14 @@ pub fn min_eigenvalue<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
 pub fn rcond_symmetric<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
     if N == 0 {
         return T::one();
+    }
+    if N == 1 {
+        // A 1x1 matrix is perfectly conditioned if positive, singular otherwise.
+        return if a[(0, 0)] > T::zero() {
+            T::one()
+        } else {
+            T::zero()
+        };
     }
     let ev = symmetric_eigenvalues(a);
     let (lo, hi) = (ev[0], ev[N - 1]);
@@ -244,12 +265,25 @@ pub fn mwgs<T: Scalar, const N: usize>(
     mut b: SMatrix<T, N, N>,
     db: &SVector<T, N>,
 ) -> Udu<T, N> {
+    // If B is upper triangular (as a noise factor U_q or the identity is), the row operations
+    // w_i -= U_ij w_j (j > i) keep row i of B zero left of column i, so every B-part dot
+    // product and update of the pair (i, j) can start at column j: about half the B work.
+    let b_upper = (0..N).all(|i| (0..i).all(|k| b[(i, k)] == T::zero()));
     let mut u = SMatrix::<T, N, N>::identity();
     let mut d = SVector::<T, N>::zeros();
+    let mut va = [T::zero(); N];
+    let mut vb = [T::zero(); N];
     for j in (0..N).rev() {
+        let kb = if b_upper { j } else { 0 };
+        // v_j = D_w w_j once per j; D_j = <w_j, v_j>, U_ij = <w_i, v_j> / D_j.
         let mut dj = T::zero();
         for k in 0..N {
-            dj += a[(j, k)] * a[(j, k)] * da[k] + b[(j, k)] * b[(j, k)] * db[k];
+            va[k] = a[(j, k)] * da[k];
+            dj += a[(j, k)] * va[k];
+        }
+        for k in kb..N {
+            vb[k] = b[(j, k)] * db[k];
+            dj += b[(j, k)] * vb[k];
         }
         d[j] = dj;
         if dj <= T::zero() {
@@ -258,14 +292,19 @@ pub fn mwgs<T: Scalar, const N: usize>(
         for i in 0..j {
             let mut s = T::zero();
             for k in 0..N {
-                s += a[(i, k)] * da[k] * a[(j, k)] + b[(i, k)] * db[k] * b[(j, k)];
+                s += a[(i, k)] * va[k];
+            }
+            for k in kb..N {
+                s += b[(i, k)] * vb[k];
             }
             let uij = s / dj;
             u[(i, j)] = uij;
             for k in 0..N {
                 let aj = a[(j, k)];
-                let bj = b[(j, k)];
                 a[(i, k)] -= uij * aj;
+            }
+            for k in kb..N {
+                let bj = b[(j, k)];
                 b[(i, k)] -= uij * bj;
             }
         }
@@ -419,6 +458,15 @@ mod tests {
         let expect = a * Matrix3::from_diagonal(&da) * a.transpose()
             + b * Matrix3::from_diagonal(&db) * b.transpose();
         let f = mwgs(a, &da, b, &db);
+        // An upper-triangular B takes the shortened path; the result must be the same product.
+        let upper_b = Matrix3::new(1.0, 0.5, -0.3, 0.0, 1.0, 0.7, 0.0, 0.0, 1.0);
+        let expect_u = a * Matrix3::from_diagonal(&da) * a.transpose()
+            + upper_b * Matrix3::from_diagonal(&db) * upper_b.transpose();
+        let fu = mwgs(a, &da, upper_b, &db);
+        assert!(
+            (udu_reconstruct(&fu.u, &fu.d) - expect_u).norm()
+                < 64.0 * f64::EPSILON * expect_u.norm()
+        );
         assert!(
             (udu_reconstruct(&f.u, &f.d) - expect).norm() < 64.0 * f64::EPSILON * expect.norm()
         );

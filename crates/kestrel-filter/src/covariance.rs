@@ -168,7 +168,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
                 let seq = sequential(&mut x, &h, &r, &residual, |hi, ri| {
                     scalar_update(&mut p, hi, ri, update)
                 })?;
-                let inn = sequential_innovation(residual, &h, &r, &pht, seq);
+                let inn = sequential_innovation(residual, &h, &r, Some(&pht), seq);
                 if !passes(gate, inn.nis) {
                     return Ok(UpdateOutcome::Rejected(inn));
                 }

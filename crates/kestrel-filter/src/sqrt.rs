@@ -16,7 +16,7 @@
 //! full (not triangular); the next time update re-triangularises it. References: Potter &
 //! Stern (1963); Verhaegen & Van Dooren, IEEE TAC 31(10), 1986; Grewal & Andrews §6.5.
 
-use kestrel_core::linalg::all_finite;
+use kestrel_core::linalg::{all_finite, is_diagonal};
 use kestrel_core::linalg::{householder_lower, min_eigenvalue, psd_sqrt};
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
@@ -80,7 +80,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
 
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
         let x = step.phi * self.x;
-        let diagonal_q = (0..N).all(|i| (0..N).all(|j| i == j || step.qd[(i, j)] == T::zero()));
+        let diagonal_q = is_diagonal(&step.qd);
         let lq = if diagonal_q {
             if let Some(i) = (0..N).find(|&i| {
                 step.qd[(i, i)]
@@ -128,10 +128,11 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
         let h = model.h(op);
         let r = model.r(op);
         let residual = model.residual(z, &model.predict(&self.x, op));
-        let pht = self.s * (self.s.transpose() * h.transpose());
+        // P H^T = S (S^T H^T) for the byproduct S (for a scalar the Potter pass gives it).
+        let pht = (M > 1).then(|| self.s * (self.s.transpose() * h.transpose()));
         let (mut x, mut s) = (self.x, self.s);
         let seq = sequential(&mut x, &h, &r, &residual, |hi, ri| potter(&mut s, hi, ri))?;
-        let inn = sequential_innovation(residual, &h, &r, &pht, seq);
+        let inn = sequential_innovation(residual, &h, &r, pht.as_ref(), seq);
         if !passes(gate, inn.nis) {
             return Ok(UpdateOutcome::Rejected(inn));
         }

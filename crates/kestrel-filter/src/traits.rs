@@ -1,6 +1,6 @@
 //! The one trait every numerical form implements, and the helpers the forms share.
 
-use kestrel_core::linalg::all_finite;
+use kestrel_core::linalg::{all_finite, is_diagonal};
 use kestrel_core::linalg::{asymmetry, min_eigenvalue};
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
@@ -199,6 +199,9 @@ pub(crate) struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
     pub gain: SMatrix<T, N, M>,
     /// `Σ_i ν̃_i² / s_i` over the whitened scalars (equals `ν^T S^{-1} ν` in exact arithmetic).
     pub nis: T,
+    /// The innovation variance `s` of the last scalar (for `M = 1` with its `R`: exactly
+    /// `S = h^T P h + r`, so that `P h = K s` needs no further product).
+    pub last_s: T,
 }
 
 /// Sequential processing of a vector measurement as `M` scalar updates, on the caller's copies.
@@ -225,7 +228,7 @@ where
     F: FnMut(&SVector<T, N>, T) -> Result<(SVector<T, N>, T), FilterError>,
 {
     check_inputs(residual, h, r)?;
-    let diagonal = (0..M).all(|i| (0..M).all(|j| i == j || r[(i, j)] == T::zero()));
+    let diagonal = is_diagonal(r);
     let (hw, nuw, rw, l) = if diagonal {
         for i in 0..M {
             if r[(i, i)] <= T::zero() {
@@ -251,11 +254,13 @@ where
     let x0 = *x;
     let mut g = SMatrix::<T, N, M>::zeros();
     let mut nis = T::zero();
+    let mut last_s = T::zero();
     for i in 0..M {
         let hi: SVector<T, N> = hw.row(i).transpose();
         let nu_i = nuw[i] - hi.dot(&(*x - x0));
         let (k, s) = scalar(&hi, rw[i])?;
         nis += nu_i * nu_i / s;
+        last_s = s;
         *x += k * nu_i;
         let hg = hi.transpose() * g;
         g -= k * hg;
@@ -275,19 +280,23 @@ where
             .ok_or(FilterError::NotPositiveDefiniteR)?
             .transpose(),
     };
-    Ok(SequentialResult { gain, nis })
+    Ok(SequentialResult { gain, nis, last_s })
 }
 
-/// Builds the byproducts of a sequential update.
+/// Builds the byproducts of a sequential update. `pht = P⁻ H^T` from the form's factors;
+/// `None` for a scalar measurement, where it is `K s` from the scalar pass itself.
 #[inline]
 pub(crate) fn sequential_innovation<T: Scalar, const N: usize, const M: usize>(
     residual: SVector<T, M>,
     h: &SMatrix<T, M, N>,
     r: &SMatrix<T, M, M>,
-    pht: &SMatrix<T, N, M>,
+    pht: Option<&SMatrix<T, N, M>>,
     seq: SequentialResult<T, N, M>,
 ) -> Innovation<T, N, M> {
-    let s = h * pht + r;
+    let s = match pht {
+        Some(pht) => h * pht + r,
+        None => SMatrix::<T, M, M>::from_element(seq.last_s),
+    };
     Innovation {
         residual,
         s,

@@ -19,8 +19,8 @@
 //! `O(N²)`; per time update `O(N³)`. References: Bierman, *Factorization Methods for Discrete
 //! Sequential Estimation* (1977); Thornton, NASA TM-33-798 (1976); Grewal & Andrews §6.5–6.6.
 
-use kestrel_core::linalg::all_finite;
 use kestrel_core::linalg::{Udu, min_eigenvalue, mwgs, udu, udu_reconstruct};
+use kestrel_core::linalg::{all_finite, is_diagonal};
 use kestrel_core::scalar::to_f64;
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
@@ -75,6 +75,25 @@ fn check_d<T: Scalar, const N: usize>(d: &SVector<T, N>) -> Result<(), FilterErr
     }
 }
 
+/// `Φ U` for unit upper-triangular `U`: `(Φ U)_ik = Φ_ik + Σ_{l<k} Φ_il U_lk`
+/// (N²(N-1)/2 multiplications instead of N³).
+#[inline]
+fn phi_times_unit_upper<T: Scalar, const N: usize>(
+    phi: &SMatrix<T, N, N>,
+    u: &SMatrix<T, N, N>,
+) -> SMatrix<T, N, N> {
+    let mut out = *phi;
+    for k in 1..N {
+        for l in 0..k {
+            let ulk = u[(l, k)];
+            for i in 0..N {
+                out[(i, k)] += phi[(i, l)] * ulk;
+            }
+        }
+    }
+    out
+}
+
 /// Bierman's scalar update on copies of `U`, `D`; returns the gain.
 fn bierman<T: Scalar, const N: usize>(
     u: &mut SMatrix<T, N, N>,
@@ -113,7 +132,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
 
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
         let x = step.phi * self.x;
-        let diagonal_q = (0..N).all(|i| (0..N).all(|j| i == j || step.qd[(i, j)] == T::zero()));
+        let diagonal_q = is_diagonal(&step.qd);
         let (uq, dq) = if diagonal_q {
             (
                 SMatrix::<T, N, N>::identity(),
@@ -132,7 +151,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
                     .fold(f64::INFINITY, |m, v| m.min(to_f64(v))),
             })
         })?;
-        let Udu { u, d } = mwgs(step.phi * self.u, &self.d, uq, &dq);
+        let Udu { u, d } = mwgs(phi_times_unit_upper(&step.phi, &self.u), &self.d, uq, &dq);
         if !(all_finite(&x) && all_finite(&u)) {
             return Err(FilterError::NonFinite {
                 what: "predicted state or U",
@@ -158,20 +177,22 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
         let h = model.h(op);
         let r = model.r(op);
         let residual = model.residual(z, &model.predict(&self.x, op));
-        // P H^T = U D (U^T H^T), from the factors.
-        let f = self.u.transpose() * h.transpose();
-        let mut df = f;
-        for j in 0..N {
-            for k in 0..M {
-                df[(j, k)] *= self.d[j];
+        // P H^T = U D (U^T H^T), from the factors, for the byproduct S (for a scalar the
+        // Bierman pass gives it: P h = K s).
+        let pht = (M > 1).then(|| {
+            let mut df = self.u.transpose() * h.transpose();
+            for j in 0..N {
+                for k in 0..M {
+                    df[(j, k)] *= self.d[j];
+                }
             }
-        }
-        let pht = self.u * df;
+            self.u * df
+        });
         let (mut x, mut u, mut d) = (self.x, self.u, self.d);
         let seq = sequential(&mut x, &h, &r, &residual, |hi, ri| {
             bierman(&mut u, &mut d, hi, ri)
         })?;
-        let inn = sequential_innovation(residual, &h, &r, &pht, seq);
+        let inn = sequential_innovation(residual, &h, &r, pht.as_ref(), seq);
         if !passes(gate, inn.nis) {
             return Ok(UpdateOutcome::Rejected(inn));
         }
