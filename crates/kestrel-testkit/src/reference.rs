@@ -2,7 +2,6 @@
 
 use kestrel_core::{LinearSensor, LtiModel, Scalar, SpectralDensity, scalar::c};
 use nalgebra::{Matrix1, Matrix1x2, Matrix2, Matrix3, SMatrix, SVector, Vector1, Vector2};
-use num_traits::Float;
 
 /// Scalar random walk `ẋ = w`, `E[w w] = q`, observed directly with noise variance `r` every
 /// `dt`: the discrete Riccati equation has the closed-form steady state
@@ -261,15 +260,6 @@ impl Bench5 {
     }
 }
 
-/// The smallest and largest of `x`, as `f64`.
-pub fn min_max<T: Scalar>(x: impl IntoIterator<Item = T>) -> (f64, f64) {
-    x.into_iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            let v = kestrel_core::scalar::to_f64(v);
-            (lo.min(v), hi.max(v))
-        })
-}
-
 /// `||A - B||_F / ||B||_F` in `f64`.
 pub fn rel_frobenius<T: Scalar, const R: usize, const C: usize>(
     a: &SMatrix<T, R, C>,
@@ -282,9 +272,4 @@ pub fn rel_frobenius<T: Scalar, const R: usize, const C: usize>(
     } else {
         (a - b).norm() / nb
     }
-}
-
-/// Float helper re-exported for tests that need `Float` methods on a generic `T`.
-pub fn fabs<T: Scalar>(x: T) -> T {
-    Float::abs(x)
 }
