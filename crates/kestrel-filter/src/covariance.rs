@@ -20,8 +20,8 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::FilterError;
 use crate::innovation::{Gate, UpdateOutcome};
 use crate::traits::{
-    FormKind, Health, KalmanFilter, UpdateMode, batch_analysis, covariance_health, passes,
-    reset_states, sequential, sequential_innovation, validate_prior,
+    FormKind, Health, KalmanFilter, UpdateMode, batch_analysis, covariance_health, linearise,
+    passes, reset_states, sequential, sequential_innovation, validate_prior,
 };
 
 /// Which covariance update formula to use.
@@ -141,9 +141,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
     where
         Mm: MeasurementModel<T, N, M> + ?Sized,
     {
-        let h = model.h(op);
-        let r = model.r(op);
-        let residual = model.residual(z, &model.predict(&self.x, op));
+        let (h, r, residual) = linearise(model, op, &self.x, z);
         let pht = self.p * h.transpose();
         let mut x = self.x;
         let mut p = self.p;

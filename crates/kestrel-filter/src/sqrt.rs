@@ -25,8 +25,8 @@ use num_traits::Float;
 use crate::error::FilterError;
 use crate::innovation::{Gate, UpdateOutcome};
 use crate::traits::{
-    FormKind, Health, KalmanFilter, passes, reset_states, sequential, sequential_innovation,
-    validate_prior,
+    FormKind, Health, KalmanFilter, linearise, passes, reset_states, sequential,
+    sequential_innovation, validate_prior,
 };
 
 /// A Kalman filter in square-root covariance form.
@@ -125,9 +125,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
     where
         Mm: MeasurementModel<T, N, M> + ?Sized,
     {
-        let h = model.h(op);
-        let r = model.r(op);
-        let residual = model.residual(z, &model.predict(&self.x, op));
+        let (h, r, residual) = linearise(model, op, &self.x, z);
         // P H^T = S (S^T H^T) for the byproduct S (for a scalar the Potter pass gives it).
         let pht = (M > 1).then(|| self.s * (self.s.transpose() * h.transpose()));
         let (mut x, mut s) = (self.x, self.s);

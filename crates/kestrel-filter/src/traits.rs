@@ -139,6 +139,25 @@ pub(crate) fn reset_states<T: Scalar, const N: usize>(
     Ok(correction)
 }
 
+/// The model linearised at the estimate: `(H(op), R(op), ν = residual(z, ẑ(x̂; op)))`.
+#[inline]
+#[allow(clippy::type_complexity)]
+pub(crate) fn linearise<T: Scalar, Mm, const N: usize, const M: usize>(
+    model: &Mm,
+    op: &Mm::Op,
+    x: &SVector<T, N>,
+    z: &SVector<T, M>,
+) -> (SMatrix<T, M, N>, SMatrix<T, M, M>, SVector<T, M>)
+where
+    Mm: MeasurementModel<T, N, M> + ?Sized,
+{
+    (
+        model.h(op),
+        model.r(op),
+        model.residual(z, &model.predict(x, op)),
+    )
+}
+
 /// Checks the inputs every update shares.
 #[inline]
 pub(crate) fn check_inputs<T: Scalar, const N: usize, const M: usize>(

@@ -28,8 +28,8 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::FilterError;
 use crate::innovation::{Gate, UpdateOutcome};
 use crate::traits::{
-    FormKind, Health, KalmanFilter, passes, reset_states, sequential, sequential_innovation,
-    validate_prior,
+    FormKind, Health, KalmanFilter, linearise, passes, reset_states, sequential,
+    sequential_innovation, validate_prior,
 };
 
 /// A Kalman filter in Bierman-Thornton UD form.
@@ -174,9 +174,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
     where
         Mm: MeasurementModel<T, N, M> + ?Sized,
     {
-        let h = model.h(op);
-        let r = model.r(op);
-        let residual = model.residual(z, &model.predict(&self.x, op));
+        let (h, r, residual) = linearise(model, op, &self.x, z);
         // P H^T = U D (U^T H^T), from the factors, for the byproduct S (for a scalar the
         // Bierman pass gives it: P h = K s).
         let pht = (M > 1).then(|| {

@@ -50,15 +50,28 @@ pub const RUN_STATS: [&str; 3] = [
     "gps_lag1_autocorrelation",
 ];
 
-/// Keeps a GPS update's normalised innovation and NIS.
-fn record<const N: usize>(
-    o: &kestrel_filter::UpdateOutcome<f64, N, 1>,
-    res: &mut Vec<f64>,
-    nis: &mut Vec<f64>,
-) {
-    let inn = o.innovation();
-    res.push(inn.residual[0] / inn.s[(0, 0)].sqrt());
-    nis.push(inn.nis);
+/// The GPS innovations of one run: normalised residuals and NIS, for [`innovation_stats`].
+#[derive(Debug, Default)]
+struct GpsInnovations {
+    residuals: Vec<f64>,
+    nis: Vec<f64>,
+}
+
+impl GpsInnovations {
+    /// Applies the GPS measurement `m = h_nav - h_GPS` to `kf` and keeps its innovation.
+    fn update<const N: usize>(
+        &mut self,
+        kf: &mut AnyFilter<f64, N>,
+        gps: &GpsMeasurement,
+        h_nav: f64,
+        h_gps: f64,
+    ) -> Result<(), FilterError> {
+        let o = kf.update(gps, &(), &Vector1::new(h_nav - h_gps), None)?;
+        let inn = o.innovation();
+        self.residuals.push(inn.residual[0] / inn.s[(0, 0)].sqrt());
+        self.nis.push(inn.nis);
+        Ok(())
+    }
 }
 
 /// Records the per-run innovation statistics of variant `v`.
@@ -303,7 +316,7 @@ impl VerticalExperiment {
                 source,
             }
         };
-        let (mut res, mut nis) = (Vec::new(), Vec::new());
+        let mut gps_inn = GpsInnovations::default();
         for j in 0..=r.baro_epochs {
             let t = j as f64 * bdt;
             if j > 0 {
@@ -315,15 +328,9 @@ impl VerticalExperiment {
             kf.update(&baro_m, &ins.h, &Vector1::new(ins.h - s.baro[j]), None)
                 .map_err(fail(t))?;
             if j % r.baro_per_gps == 0 {
-                let o = kf
-                    .update(
-                        &gps_m,
-                        &(),
-                        &Vector1::new(ins.h - s.gps[j / r.baro_per_gps]),
-                        None,
-                    )
+                gps_inn
+                    .update(&mut kf, &gps_m, ins.h, s.gps[j / r.baro_per_gps])
                     .map_err(fail(t))?;
-                record(&o, &mut res, &mut nis);
             }
             if feedback {
                 let c = kf.reset(&[0, 1]).map_err(fail(t))?;
@@ -344,7 +351,7 @@ impl VerticalExperiment {
             );
             out.set_nees(v, j, nees(&(truth - x), &p));
         }
-        innovation_stats(v, &res, &nis, out);
+        innovation_stats(v, &gps_inn.residuals, &gps_inn.nis, out);
         Ok(())
     }
 
@@ -384,7 +391,7 @@ impl VerticalExperiment {
                 source,
             }
         };
-        let (mut res, mut nis) = (Vec::new(), Vec::new());
+        let mut gps_inn = GpsInnovations::default();
         for j in 0..=r.baro_epochs {
             let t = j as f64 * bdt;
             if j > 0 {
@@ -404,15 +411,9 @@ impl VerticalExperiment {
                 b_c *= decay;
             }
             if filtered && j % r.baro_per_gps == 0 {
-                let o = kf
-                    .update(
-                        &gps_m,
-                        &(),
-                        &Vector1::new(lp.channel.h - s.gps[j / r.baro_per_gps]),
-                        None,
-                    )
+                gps_inn
+                    .update(&mut kf, &gps_m, lp.channel.h, s.gps[j / r.baro_per_gps])
                     .map_err(fail(t))?;
-                record(&o, &mut res, &mut nis);
                 if feedback {
                     let c = kf.reset(&[0, 1, 2, 3, 4]).map_err(fail(t))?;
                     lp.correct(c[0], c[1], c[2]);
@@ -440,7 +441,7 @@ impl VerticalExperiment {
                 out.set(v, 1, j, lp.channel.v - self.truth.v[k], f64::NAN);
             }
         }
-        innovation_stats(v, &res, &nis, out);
+        innovation_stats(v, &gps_inn.residuals, &gps_inn.nis, out);
         Ok(())
     }
 }
