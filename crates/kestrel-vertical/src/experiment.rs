@@ -108,6 +108,17 @@ pub enum RunError {
     Setup(String),
 }
 
+impl RunError {
+    /// Wraps a filter error of `variant` at time `time`.
+    fn at(variant: Variant, time: f64) -> impl FnOnce(FilterError) -> RunError {
+        move |source| RunError::Filter {
+            variant: variant.id(),
+            time,
+            source,
+        }
+    }
+}
+
 /// The sensor data of one run, shared by every variant.
 #[derive(Debug, Clone)]
 pub struct SensorData {
@@ -309,13 +320,6 @@ impl VerticalExperiment {
         let mut kf = self.filter(self.p0_conv)?;
         let baro_m = BaroMeasurement::new(&sc.baro);
         let gps_m = GpsMeasurement::new(&sc.gps);
-        let fail = |time: f64| {
-            move |source| RunError::Filter {
-                variant: variant.id(),
-                time,
-                source,
-            }
-        };
         let mut gps_inn = GpsInnovations::default();
         for j in 0..=r.baro_epochs {
             let t = j as f64 * bdt;
@@ -323,17 +327,18 @@ impl VerticalExperiment {
                 for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
                     ins.step(s.f[i], 0.0, 0.0, dt);
                 }
-                kf.predict(&self.conv_step).map_err(fail(t))?;
+                kf.predict(&self.conv_step)
+                    .map_err(RunError::at(variant, t))?;
             }
             kf.update(&baro_m, &ins.h, &Vector1::new(ins.h - s.baro[j]), None)
-                .map_err(fail(t))?;
+                .map_err(RunError::at(variant, t))?;
             if j % r.baro_per_gps == 0 {
                 gps_inn
                     .update(&mut kf, &gps_m, ins.h, s.gps[j / r.baro_per_gps])
-                    .map_err(fail(t))?;
+                    .map_err(RunError::at(variant, t))?;
             }
             if feedback {
-                let c = kf.reset(&[0, 1]).map_err(fail(t))?;
+                let c = kf.reset(&[0, 1]).map_err(RunError::at(variant, t))?;
                 ins.h -= c[0];
                 ins.v -= c[1];
             }
@@ -384,13 +389,6 @@ impl VerticalExperiment {
         let gps_m = GpsMeasurement::new(&sc.gps);
         let decay = sc.baro.bias_process().phi(bdt);
         let (mut b_c, mut s_c) = (0.0, 0.0);
-        let fail = |time: f64| {
-            move |source| RunError::Filter {
-                variant: variant.id(),
-                time,
-                source,
-            }
-        };
         let mut gps_inn = GpsInnovations::default();
         for j in 0..=r.baro_epochs {
             let t = j as f64 * bdt;
@@ -406,16 +404,19 @@ impl VerticalExperiment {
                     lp.step(s.f[i], dt);
                 }
                 if filtered {
-                    kf.predict(&self.prop_step.at(h_lin)).map_err(fail(t))?;
+                    kf.predict(&self.prop_step.at(h_lin))
+                        .map_err(RunError::at(variant, t))?;
                 }
                 b_c *= decay;
             }
             if filtered && j % r.baro_per_gps == 0 {
                 gps_inn
                     .update(&mut kf, &gps_m, lp.channel.h, s.gps[j / r.baro_per_gps])
-                    .map_err(fail(t))?;
+                    .map_err(RunError::at(variant, t))?;
                 if feedback {
-                    let c = kf.reset(&[0, 1, 2, 3, 4]).map_err(fail(t))?;
+                    let c = kf
+                        .reset(&[0, 1, 2, 3, 4])
+                        .map_err(RunError::at(variant, t))?;
                     lp.correct(c[0], c[1], c[2]);
                     b_c += c[3];
                     s_c += c[4];
