@@ -135,8 +135,6 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
     let overrides = Overrides {
         runs: o.runs,
         seed: o.seed,
-        threads: o.threads,
-        no_plots: o.no_plots,
     };
     let resolved = reproduce::resolve(scenario, &overrides)
         .map_err(|e| Failure::Usage(format!("invalid scenario: {e}")))?;

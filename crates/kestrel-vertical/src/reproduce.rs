@@ -21,17 +21,14 @@ use crate::report;
 use crate::scenario::{Resolved, Scenario};
 use crate::variant::Variant;
 
-/// Options that override the scenario from the command line.
+/// Options that override the scenario from the command line (threads and figures are
+/// arguments of [`simulate`] and [`write`], not scenario settings).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     /// Runs per trajectory.
     pub runs: Option<usize>,
     /// Master seed.
     pub seed: Option<u64>,
-    /// Worker threads (0: all cores).
-    pub threads: usize,
-    /// Skip figures (for fast tests and benchmarks).
-    pub no_plots: bool,
 }
 
 /// The results of one trajectory.

@@ -70,7 +70,7 @@ impl Default for RunSpec {
             seed: 2004,
             duration: 600.0,
             windows: vec![[0.0, 90.0], [300.0, 600.0]],
-            variants: Variant::PAPER.iter().map(|v| v.id().to_string()).collect(),
+            variants: Variant::ALL.iter().map(|v| v.id().to_string()).collect(),
             form: "joseph".into(),
             baro_hold: BaroHold::Error,
         }

@@ -48,8 +48,6 @@ impl Variant {
         Variant::ProposedFeedback,
         Variant::BaroLoop,
     ];
-    /// The default set (all of them).
-    pub const PAPER: [Variant; 6] = Self::ALL;
 
     /// The identifier used on the command line and in scenario files.
     pub fn id(self) -> &'static str {
