@@ -80,10 +80,13 @@ impl Barometer {
     }
 
     /// The bias as a Gauss-Markov process.
-    pub fn bias_process(&self) -> GaussMarkov {
-        // Validated parameters cannot fail here; an unvalidated τ <= 0 falls back to τ = ∞.
-        GaussMarkov::new(self.bias_tau, self.bias_driving_sigma.powi(2))
-            .unwrap_or_else(|_| GaussMarkov::new(f64::MAX, 0.0).expect("τ = f64::MAX is valid"))
+    pub fn bias_process(&self) -> Result<GaussMarkov, InsError> {
+        GaussMarkov::new(self.bias_tau, self.bias_driving_sigma.powi(2)).map_err(|_| {
+            InsError::InvalidParameter {
+                name: "baro.bias_tau/bias_driving_sigma",
+                reason: "need τ > 0 and a finite driving sigma",
+            }
+        })
     }
 
     /// Draws the initial error state of one barometer.
@@ -94,9 +97,15 @@ impl Barometer {
         }
     }
 
-    /// Advances the bias by `dt` (exact Gauss-Markov step).
-    pub fn propagate<R: Rng + ?Sized>(&self, s: &mut BaroState, dt: f64, rng: &mut R) {
-        s.bias = self.bias_process().step(s.bias, dt, rng);
+    /// Advances the bias by `dt` with its process (from [`Barometer::bias_process`]; exact
+    /// Gauss-Markov step).
+    pub fn propagate<R: Rng + ?Sized>(
+        process: &GaussMarkov,
+        s: &mut BaroState,
+        dt: f64,
+        rng: &mut R,
+    ) {
+        s.bias = process.step(s.bias, dt, rng);
     }
 
     /// One measurement of the true height `h`.
@@ -134,9 +143,16 @@ impl Gps {
     pub fn paper() -> Self {
         Self { noise_sigma: 15.0 }
     }
-    /// Validates the parameters.
+    /// Validates the parameters. The noise must be positive: a filter cannot use a measurement with `R = 0`.
     pub fn validate(&self) -> Result<(), InsError> {
-        nonneg("gps.noise_sigma", self.noise_sigma)
+        if self.noise_sigma.is_finite() && self.noise_sigma > 0.0 {
+            Ok(())
+        } else {
+            Err(InsError::InvalidParameter {
+                name: "gps.noise_sigma",
+                reason: "must be finite and > 0",
+            })
+        }
     }
     /// One measurement of the true height `h`.
     pub fn measure<R: Rng + ?Sized>(&self, h: f64, rng: &mut R) -> f64 {

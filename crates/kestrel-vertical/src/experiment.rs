@@ -219,7 +219,7 @@ impl VerticalExperiment {
     }
 
     /// Simulates the sensors of one run.
-    pub fn sensors(&self, seeds: SeedBank) -> SensorData {
+    pub fn sensors(&self, seeds: SeedBank) -> Result<SensorData, RunError> {
         let r = &self.resolved;
         let sc = &r.scenario;
         // The noiseless check flies the same code with every sigma zero (the streams are
@@ -264,12 +264,15 @@ impl VerticalExperiment {
             })
             .collect();
 
+        let process = baro_m
+            .bias_process()
+            .map_err(|e| RunError::Setup(e.to_string()))?;
         let mut rng = seeds.rng(stream::BARO);
         let mut baro = Vec::with_capacity(r.baro_epochs + 1);
         let mut bias = Vec::with_capacity(r.baro_epochs + 1);
         for j in 0..=r.baro_epochs {
             if j > 0 {
-                baro_m.propagate(&mut baro_state, r.baro_dt(), &mut rng);
+                Barometer::propagate(&process, &mut baro_state, r.baro_dt(), &mut rng);
             }
             bias.push(baro_state.bias);
             baro.push(baro_m.measure(&baro_state, self.truth.h[j * r.ins_per_baro], &mut rng));
@@ -278,7 +281,7 @@ impl VerticalExperiment {
         let gps = (0..=r.baro_epochs / r.baro_per_gps)
             .map(|g| gps_m.measure(self.truth.h[g * r.baro_per_gps * r.ins_per_baro], &mut rng))
             .collect();
-        SensorData {
+        Ok(SensorData {
             f,
             baro,
             bias,
@@ -286,7 +289,7 @@ impl VerticalExperiment {
             gps,
             accel_bias,
             initial,
-        }
+        })
     }
 
     fn filter<const N: usize>(
@@ -387,7 +390,11 @@ impl VerticalExperiment {
         let feedback = variant == Variant::ProposedFeedback;
         let mut kf = self.filter(self.p0_prop)?;
         let gps_m = GpsMeasurement::new(&sc.gps);
-        let decay = sc.baro.bias_process().phi(bdt);
+        let decay = sc
+            .baro
+            .bias_process()
+            .map_err(|e| RunError::Setup(e.to_string()))?
+            .phi(bdt);
         let (mut b_c, mut s_c) = (0.0, 0.0);
         let mut gps_inn = GpsInnovations::default();
         for j in 0..=r.baro_epochs {
@@ -488,7 +495,7 @@ impl Experiment for VerticalExperiment {
     }
 
     fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), RunError> {
-        let s = self.sensors(seeds);
+        let s = self.sensors(seeds)?;
         for (v, &variant) in self.resolved.variants.iter().enumerate() {
             match variant {
                 Variant::ConventionalFeedback | Variant::ConventionalFeedforward => {

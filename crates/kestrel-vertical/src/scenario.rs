@@ -232,6 +232,14 @@ impl Resolved {
     }
 }
 
+/// A sensor model's validation error as a scenario error naming the same field.
+fn ins_error(e: kestrel_ins::InsError) -> ScenarioError {
+    match e {
+        kestrel_ins::InsError::InvalidParameter { name, reason } => invalid(name, reason),
+        other => invalid("sensor", other.to_string()),
+    }
+}
+
 fn whole_ratio(field: &str, num: f64, den: f64) -> Result<usize, ScenarioError> {
     let r = num / den;
     if !(r.is_finite() && r >= 1.0 && (r - r.round()).abs() <= 1e-9 * r) {
@@ -358,14 +366,10 @@ impl Scenario {
             }
         };
         let b = &self.baro;
-        nonneg("baro.noise_sigma", b.noise_sigma)?;
-        positive("baro.bias_tau", b.bias_tau)?;
-        nonneg("baro.bias_driving_sigma", b.bias_driving_sigma)?;
-        nonneg("baro.bias_initial_sigma", b.bias_initial_sigma)?;
-        nonneg("baro.scale_sigma", b.scale_sigma)?;
-        positive("gps.noise_sigma", self.gps.noise_sigma)?;
-        nonneg("accel.noise_sigma", self.accel.noise_sigma)?;
-        nonneg("accel.bias_sigma", self.accel.bias_sigma)?;
+        // The sensor models validate their own parameters (one place), naming the field.
+        b.validate().map_err(ins_error)?;
+        self.gps.validate().map_err(ins_error)?;
+        self.accel.validate().map_err(ins_error)?;
         nonneg("initial.height_sigma", self.initial.height_sigma)?;
         nonneg("initial.velocity_sigma", self.initial.velocity_sigma)?;
         nonneg("initial.compensator_sigma", self.initial.compensator_sigma)?;
