@@ -33,7 +33,6 @@ fn same_result_with_any_thread_count() {
         &Overrides {
             runs: Some(37),
             seed: Some(7),
-            ..Default::default()
         },
     )
     .unwrap();
