@@ -120,9 +120,9 @@ fn closed_form_gramian_of_constant_velocity() {
 
 #[test]
 fn stripped_matrix_and_degree_of_observability() {
-    // Double integrator, observed first in velocity then in position: each segment alone is
-    // rank 1 or 2; stacked, rank 2. The velocity segment's null space (position) is not in
-    // null(F) (F e1 = 0 holds: F = [[0,1],[0,0]] maps e1 to 0), so the condition holds.
+    // Double integrator F = [[0,1],[0,0]], observed in velocity, then in position. The velocity
+    // segment's Q = [[0,1],[0,0]] has null(Q) = span(e1) and F e1 = 0, so the rank-equivalence
+    // condition holds; stacked with the position segment the SOM has rank 2.
     let f = mat(2, 2, &DOUBLE_INTEGRATOR);
     let (som, cond) = stripped(&[
         Segment {
@@ -137,11 +137,7 @@ fn stripped_matrix_and_degree_of_observability() {
     .unwrap();
     assert!(cond);
     assert_eq!(rank_report(&som, &[1.0, 1.0], 1e-3).unwrap().rank, 2);
-    // A segment observing p of F = [[0,0],[1,0]] (v̇ = p): null(Q) = {0}, trivially fine; and
-    // a rotation observed in x has null(Q) = {0}. A case where the condition fails:
-    // F = [[0,0],[1,0]] observed in p... use v observed with F = [[0,0],[1,0]]: Q = [[0,1],[1,0]]
-    // full rank. Instead F = [[0,0],[0,1]] observed in v: null(Q) = e1, F e1 = 0: holds; and
-    // F = [[1,0],[0,0]] observed in v: null(Q) = e1, F e1 = e1 != 0: fails.
+    // F = [[1,0],[0,0]] observed in v: null(Q) = span(e1) but F e1 = e1 != 0: the condition fails.
     let (_, cond2) = stripped(&[Segment {
         a: mat(2, 2, &[1.0, 0.0, 0.0, 0.0]),
         h: mat(1, 2, &[0.0, 1.0]),

@@ -179,8 +179,9 @@ proptest! {
     fn udu_reconstructs(p in spd::<5>(1e10, 1.0)) {
         let f = udu(&p).unwrap();
         // Backward error of the factorisation: |ΔP| <= c N ε |U| D |U^T| entrywise (Higham,
-        // Thm 10.3 for Cholesky); in norm, with ||U||² <= κ for this pivot order, c = 4.
-        let tol = 4.0 * 5.0 * EPS * p.norm() * udu_reconstruct(&f.u.abs(), &f.d).norm().max(1.0);
+        // Thm 10.3 for Cholesky, which UDU^T is up to the diagonal scaling); in Frobenius norm
+        // with c = 4.
+        let tol = 4.0 * 5.0 * EPS * udu_reconstruct(&f.u.abs(), &f.d).norm();
         prop_assert!((udu_reconstruct(&f.u, &f.d) - p).norm() <= tol);
         prop_assert!(f.d.iter().all(|&d| d >= 0.0));
     }

@@ -1,7 +1,7 @@
 //! Scenario files: the shipped default parses and equals the built-in defaults; every bad
 //! input is a clear error naming the field.
 
-use kestrel::vertical::scenario::{PAPER_TOML, Scenario, ScenarioError};
+use kestrel::vertical::scenario::{PAPER_TOML, Scenario};
 
 #[test]
 fn shipped_scenario_is_the_default() {
@@ -20,7 +20,6 @@ fn shipped_scenario_is_the_default() {
 fn err(toml: &str) -> String {
     match Scenario::from_toml(toml).and_then(|s| s.resolve().map(|_| ())) {
         Ok(()) => panic!("accepted: {toml}"),
-        Err(e @ ScenarioError::Parse(_)) | Err(e @ ScenarioError::Invalid { .. }) => e.to_string(),
         Err(e) => e.to_string(),
     }
 }

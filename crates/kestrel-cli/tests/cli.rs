@@ -8,6 +8,18 @@ fn kestrel() -> Command {
     Command::new(env!("CARGO_BIN_EXE_kestrel"))
 }
 
+/// `kestrel run SCENARIO --out OUT [extra…]`.
+fn run(scenario: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    kestrel()
+        .arg("run")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("kestrel-cli-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -51,13 +63,7 @@ fn bad_scenarios_exit_2_name_the_field_and_write_nothing() {
         let file = dir.join("s.toml");
         std::fs::write(&file, body).unwrap();
         let out = dir.join("results");
-        let o = kestrel()
-            .arg("run")
-            .arg(&file)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let o = run(&file, &out, &[]);
         assert_eq!(o.status.code(), Some(2), "{name}: {o:?}");
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(
@@ -122,13 +128,7 @@ fn a_small_run_writes_every_output() {
     )
     .unwrap();
     let out = dir.join("results");
-    let o = kestrel()
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = run(&file, &out, &[]);
     assert!(o.status.success(), "{o:?}");
     for f in [
         "summary.md",
@@ -147,14 +147,7 @@ fn a_small_run_writes_every_output() {
     }
     // The written scenario reproduces the run.
     let again = dir.join("again");
-    let o = kestrel()
-        .arg("run")
-        .arg(out.join("scenario.toml"))
-        .arg("--out")
-        .arg(&again)
-        .arg("--no-plots")
-        .output()
-        .unwrap();
+    let o = run(&out.join("scenario.toml"), &again, &["--no-plots"]);
     assert!(o.status.success(), "{o:?}");
     assert_eq!(
         std::fs::read(out.join("hop.csv")).unwrap(),
