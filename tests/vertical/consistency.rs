@@ -51,9 +51,21 @@ fn time_averaged_anees_and_sigma_agree_for_consistent_filters() {
                 "{} [{}, {}]: ANEES {} outside {:?}",
                 c.variant, c.start, c.end, c.time_averaged_anees, c.band
             );
-            // The predicted sigma matches the RMS over the window: their ratio has a Monte
-            // Carlo spread of about rms_se/rms; allow 3 of those plus 5% for the difference
-            // between the RMS of sigma and the sigma of the RMS over a window.
+            // The predicted sigma matches the RMS over the window. For a consistent filter the
+            // window mean square and the window mean predicted variance have the same
+            // expectation, so the ratio differs from 1 by Monte Carlo noise (3 of its standard
+            // errors, rms_se/rms) and, for the proposed filter, by its model's known mismatch:
+            // eq. 7 treats the baro error as continuous while the loop holds it for a baro
+            // interval, a relative effect of K1 Δt_B / 2 = 0.6 · 0.1 / 2 = 3% (the same term
+            // bounds `perturbation::proposed_model_eq7_matches_the_nonlinear_loop`). The
+            // conventional filter's model has no such term. (Measured, 300 runs: at most 5.0%
+            // against a 3-SE band of 8.4%; the proposed velocity after convergence is 1.23%
+            // against a 3-SE band of 1.00%.)
+            let mismatch = if c.variant.starts_with("proposed") {
+                0.6 * 0.1 / 2.0
+            } else {
+                0.0
+            };
             for ch in ["altitude", "velocity"] {
                 let w = summary
                     .window_stats
@@ -66,7 +78,7 @@ fn time_averaged_anees_and_sigma_agree_for_consistent_filters() {
                     .unwrap();
                 let ratio = w.rms / w.predicted_sigma;
                 assert!(
-                    (ratio - 1.0).abs() <= 3.0 * w.rms_se / w.rms + 0.05,
+                    (ratio - 1.0).abs() <= 3.0 * w.rms_se / w.rms + mismatch,
                     "{} {ch} [{}, {}]: RMS/σ = {ratio}",
                     c.variant,
                     c.start,
