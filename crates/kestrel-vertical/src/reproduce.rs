@@ -22,7 +22,7 @@ use crate::scenario::{Resolved, Scenario};
 use crate::variant::Variant;
 
 /// Options that override the scenario from the command line (threads and figures are
-/// arguments of [`simulate`] and [`write`], not scenario settings).
+/// arguments of [`simulate`] and [`write`](fn@write), not scenario settings).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     /// Runs per trajectory.
