@@ -269,6 +269,14 @@ pub fn udu_reconstruct<T: Scalar, const N: usize>(
 /// `w_i ← w_i - U_ij w_j`. A zero `D_j` (the row is weighted-orthogonal to nothing) leaves
 /// column `j` of `U` as the unit vector. The weights must be `>= 0` (the caller's factors).
 ///
+/// The rows are processed in an order that shortens the dependency chain, which bounds the
+/// speed at small `N` (each pivot `j` waits for row `j` to be final, then for one division):
+/// the rows `i < j` are updated from `i = j - 1` down, so the next pivot row is final first
+/// and the other rows' updates overlap with its norm and division; the `A` part of each inner
+/// product runs in two interleaved partial sums and the `B` part in a third. Each row's
+/// arithmetic is the same whatever the row order; the partial sums change only the rounding,
+/// within the same `γ_{2N}` bound (Higham §3.1).
+///
 /// Always inlined into its caller (the UD predict): as an out-of-line call it cost about 15 ns
 /// of a 155 ns UD step on the 5-state bench (`docs/performance.md`).
 #[inline(always)]
@@ -289,29 +297,30 @@ pub fn mwgs<T: Scalar, const N: usize>(
     for j in (0..N).rev() {
         let kb = if b_upper { j } else { 0 };
         // v_j = D_w w_j once per j; D_j = <w_j, v_j>, U_ij = <w_i, v_j> / D_j.
-        let mut dj = T::zero();
+        let (mut acc, mut sb) = ([T::zero(); 2], T::zero());
         for k in 0..N {
             va[k] = a[(j, k)] * da[k];
-            dj += a[(j, k)] * va[k];
+            acc[k & 1] += a[(j, k)] * va[k];
         }
         for k in kb..N {
             vb[k] = b[(j, k)] * db[k];
-            dj += b[(j, k)] * vb[k];
+            sb += b[(j, k)] * vb[k];
         }
+        let dj = (acc[0] + acc[1]) + sb;
         d[j] = dj;
         if dj <= T::zero() {
             continue;
         }
         let inv_dj = T::one() / dj;
-        for i in 0..j {
-            let mut s = T::zero();
+        for i in (0..j).rev() {
+            let (mut acc, mut sb) = ([T::zero(); 2], T::zero());
             for k in 0..N {
-                s += a[(i, k)] * va[k];
+                acc[k & 1] += a[(i, k)] * va[k];
             }
             for k in kb..N {
-                s += b[(i, k)] * vb[k];
+                sb += b[(i, k)] * vb[k];
             }
-            let uij = s * inv_dj;
+            let uij = ((acc[0] + acc[1]) + sb) * inv_dj;
             u[(i, j)] = uij;
             for k in 0..N {
                 let aj = a[(j, k)];
