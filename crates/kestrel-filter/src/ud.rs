@@ -118,10 +118,19 @@ fn bierman<T: Scalar, const N: usize>(
     h: &SVector<T, N>,
     r: T,
 ) -> Result<(SVector<T, N>, T), FilterError> {
-    let f = u.transpose() * h;
+    // f = U^T h with U unit upper triangular: f_j = h_j + Σ_{i<j} U_ij h_i.
+    let mut f = *h;
+    for j in 1..N {
+        for i in 0..j {
+            f[j] += u[(i, j)] * h[i];
+        }
+    }
     let v = d.component_mul(&f);
     let mut b = SVector::<T, N>::zeros();
     let mut alpha = r;
+    // One reciprocal per α (N + 1 divisions instead of 3N): `1/α_{j-1}` serves `p_j` and,
+    // with `1/α_j`, the `D_j` ratio; `1/α_N` the gain.
+    let mut inv_prev = T::one() / r;
     for j in 0..N {
         let alpha_prev = alpha;
         alpha = alpha_prev + v[j] * f[j];
@@ -130,16 +139,18 @@ fn bierman<T: Scalar, const N: usize>(
                 min_eigenvalue: to_f64(alpha),
             });
         }
-        d[j] = d[j] * alpha_prev / alpha;
+        let inv = T::one() / alpha;
+        d[j] = d[j] * alpha_prev * inv;
         b[j] = v[j];
-        let pj = -f[j] / alpha_prev;
+        let pj = -f[j] * inv_prev;
         for i in 0..j {
             let uij = u[(i, j)];
             u[(i, j)] = uij + b[i] * pj;
             b[i] += uij * v[j];
         }
+        inv_prev = inv;
     }
-    Ok((b / alpha, alpha))
+    Ok((b * inv_prev, alpha))
 }
 
 impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
@@ -147,6 +158,9 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
         FormKind::Ud
     }
 
+    /// Always inlined, like the covariance form's: as a call from the caller's loop it cost
+    /// about 5 ns of a 130 ns UD step on the 5-state bench.
+    #[inline(always)]
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
         let x = step.phi * self.x;
         let diagonal_q = is_diagonal(&step.qd);
