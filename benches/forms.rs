@@ -3,9 +3,9 @@
 //! Groups:
 //! - `bench5/*`: one predict + one update of the 5-state model (`kestrel_testkit::reference::
 //!   Bench5`) for each kestrel form (through its concrete type, and the conventional form also
-//!   through `AnyFilter`), three hand-written nalgebra fixed-size loops (the practical floor with
-//!   no checks, the textbook Joseph update, and the floor with kestrel's checks written by
-//!   hand), adskalman (optimal and Joseph updates) and bayes_estimate's UD filter. Before any
+//!   through `AnyFilter`), four hand-written nalgebra fixed-size loops (the practical floor with
+//!   no checks, the Joseph update mechanised as kestrel does and as textbooks write it, both
+//!   unchecked, and the conventional loop with kestrel's checks written by hand), adskalman (optimal and Joseph updates) and bayes_estimate's UD filter. Before any
 //!   timing, every implementation runs 2000 steps and must produce the same estimate.
 //! - `predict/{f64,f32}/{form}/{n}` and `update/...`: each form's predict and update alone at
 //!   n = 4, 5, 9, 15.
@@ -40,12 +40,23 @@ struct HandWritten {
     p: SMatrix<f64, 5, 5>,
 }
 
+/// The covariance update of an unchecked hand-written step.
+#[derive(Clone, Copy, PartialEq)]
+enum HandUpdate {
+    /// `P -= K (P H^T)^T`.
+    Conventional,
+    /// `(I - K H) P (I - K H)^T + K R K^T` with the full `I - K H` matrix, as textbooks write it.
+    TextbookJoseph,
+    /// The same Joseph update mechanised without `I - K H` (`B = P - K (H P)`,
+    /// `P⁺ = B - (B H^T) K^T + K R K^T`), as kestrel computes it: the floor for kestrel's Joseph.
+    Joseph,
+}
+
 impl HandWritten {
-    /// The unchecked step: conventional update, or the textbook Joseph update written out with
-    /// the full `I - K H` matrix. (`joseph` is a constant at each call site; the step is
-    /// inlined, so each loop compiles as if written out.)
+    /// The unchecked step. (`update` is a constant at each call site; the step is inlined, so
+    /// each loop compiles as if written out.)
     #[inline(always)]
-    fn step(&mut self, m: &Model5, z: f64, joseph: bool) {
+    fn step(&mut self, m: &Model5, z: f64, update: HandUpdate) {
         let h = &m.h;
         self.x = m.phi * self.x;
         self.p = m.phi * self.p * m.phi.transpose() + m.q;
@@ -53,11 +64,16 @@ impl HandWritten {
         let s = (h * ph)[(0, 0)] + m.r;
         let k = ph / s;
         self.x += k * (z - (h * self.x)[(0, 0)]);
-        if joseph {
-            let a = SMatrix::<f64, 5, 5>::identity() - k * h;
-            self.p = a * self.p * a.transpose() + k * m.r * k.transpose();
-        } else {
-            self.p -= k * ph.transpose();
+        match update {
+            HandUpdate::Conventional => self.p -= k * ph.transpose(),
+            HandUpdate::TextbookJoseph => {
+                let a = SMatrix::<f64, 5, 5>::identity() - k * h;
+                self.p = a * self.p * a.transpose() + k * m.r * k.transpose();
+            }
+            HandUpdate::Joseph => {
+                let b = self.p - k * (h * self.p);
+                self.p = b - (b * h.transpose()) * k.transpose() + (k * m.r) * k.transpose();
+            }
         }
     }
 
@@ -159,11 +175,11 @@ mod run {
         (*f.state(), f.covariance())
     }
 
-    /// Which hand-written step.
+    /// Which hand-written step: unchecked with the given update, or conventional with
+    /// kestrel's checks.
     #[derive(Clone, Copy)]
     pub enum Hand {
-        Conventional,
-        Joseph,
+        Unchecked(HandUpdate),
         Checked,
     }
 
@@ -182,14 +198,20 @@ mod run {
         };
         let mut hw = HandWritten { x: x0, p: p0 };
         match which {
-            Hand::Conventional => {
+            // One loop per update, each with the update a literal constant.
+            Hand::Unchecked(HandUpdate::Conventional) => {
                 for &z in zs {
-                    hw.step(&m, z, false);
+                    hw.step(&m, z, HandUpdate::Conventional);
                 }
             }
-            Hand::Joseph => {
+            Hand::Unchecked(HandUpdate::TextbookJoseph) => {
                 for &z in zs {
-                    hw.step(&m, z, true);
+                    hw.step(&m, z, HandUpdate::TextbookJoseph);
+                }
+            }
+            Hand::Unchecked(HandUpdate::Joseph) => {
+                for &z in zs {
+                    hw.step(&m, z, HandUpdate::Joseph);
                 }
             }
             Hand::Checked => {
@@ -302,10 +324,23 @@ fn kestrel_rows() -> Vec<(&'static str, Runner)> {
     ]
 }
 
+/// The hand-written rows of the table.
+fn hand_rows() -> [(&'static str, run::Hand); 4] {
+    use run::Hand;
+    [
+        ("hand-written", Hand::Unchecked(HandUpdate::Conventional)),
+        ("hand-written-joseph", Hand::Unchecked(HandUpdate::Joseph)),
+        (
+            "hand-written-textbook-joseph",
+            Hand::Unchecked(HandUpdate::TextbookJoseph),
+        ),
+        ("hand-written-checked", Hand::Checked),
+    ]
+}
+
 fn bench5(c: &mut Criterion) {
     let (phi, q) = Bench5::step::<f64>();
     let step = DiscreteStep::new(phi, q).unwrap();
-    use run::Hand;
 
     // Same estimate first: 2000 steps through every implementation. The steady-state P of this
     // model has κ ≈ 1e9 (the scale-factor state is nearly unobservable); the implementations
@@ -314,18 +349,9 @@ fn bench5(c: &mut Criterion) {
     let rows = kestrel_rows();
     let mut all: Vec<(&str, run::Estimate)> =
         rows.iter().map(|(n, f)| (*n, f(&step, &long))).collect();
-    all.push((
-        "hand-written",
-        run::hand_written(&phi, &q, Hand::Conventional, &long),
-    ));
-    all.push((
-        "hand-written-joseph",
-        run::hand_written(&phi, &q, Hand::Joseph, &long),
-    ));
-    all.push((
-        "hand-written-checked",
-        run::hand_written(&phi, &q, Hand::Checked, &long),
-    ));
+    for (name, which) in hand_rows() {
+        all.push((name, run::hand_written(&phi, &q, which, &long)));
+    }
     all.push(("adskalman", run::adskalman(&phi, &q, false, &long)));
     all.push(("adskalman-joseph", run::adskalman(&phi, &q, true, &long)));
     all.push(("bayes_estimate-ud", run::bayes_estimate_ud(&phi, &q, &long)));
@@ -342,11 +368,7 @@ fn bench5(c: &mut Criterion) {
     let zs: Vec<f64> = (0..STEPS_PER_ITER).map(Bench5::measurement).collect();
     let mut g = c.benchmark_group("bench5");
     g.throughput(criterion::Throughput::Elements(STEPS_PER_ITER as u64));
-    for (name, which) in [
-        ("hand-written", Hand::Conventional),
-        ("hand-written-joseph", Hand::Joseph),
-        ("hand-written-checked", Hand::Checked),
-    ] {
+    for (name, which) in hand_rows() {
         g.bench_function(name, |b| {
             b.iter(|| black_box(run::hand_written(&phi, &q, which, &zs)))
         });
