@@ -183,6 +183,23 @@ fn check_square(a: &Mat<f64>, what: &'static str) -> Result<usize, AnalysisError
     Ok(a.nrows())
 }
 
+/// [`check_square`], and of size `n` (else a mismatch named `size`).
+fn check_square_of(
+    a: &Mat<f64>,
+    what: &'static str,
+    n: usize,
+    size: &'static str,
+) -> Result<(), AnalysisError> {
+    if check_square(a, what)? != n {
+        return Err(AnalysisError::DimensionMismatch {
+            what: size,
+            expected: n,
+            got: a.nrows(),
+        });
+    }
+    Ok(())
+}
+
 /// The LTI observability matrix `[C; C A; …; C A^{n-1}]` (`A` is `F` or `Φ`).
 pub fn observability_matrix(a: &Mat<f64>, c: &Mat<f64>) -> Result<Mat<f64>, AnalysisError> {
     let n = check_square(a, "system matrix")?;
@@ -227,13 +244,7 @@ fn check_steps(steps: &[Step]) -> Result<usize, AnalysisError> {
     })?;
     let n = check_square(&first.phi, "Φ")?;
     for s in steps {
-        if check_square(&s.phi, "Φ")? != n {
-            return Err(AnalysisError::DimensionMismatch {
-                what: "Φ size",
-                expected: n,
-                got: s.phi.nrows(),
-            });
-        }
+        check_square_of(&s.phi, "Φ", n, "Φ size")?;
         if s.h.ncols() != n {
             return Err(AnalysisError::DimensionMismatch {
                 what: "H columns",
@@ -345,13 +356,7 @@ pub fn gramian_report(w: &Mat<f64>, scales: &[f64]) -> Result<GramianReport, Ana
 /// Posterior covariance `(P_0^{-1} + W)^{-1}` of `x_0` given a prior and a Gramian.
 pub fn posterior(p0: &Mat<f64>, w: &Mat<f64>) -> Result<Mat<f64>, AnalysisError> {
     let n = check_square(p0, "P0")?;
-    if check_square(w, "Gramian")? != n {
-        return Err(AnalysisError::DimensionMismatch {
-            what: "Gramian vs P0",
-            expected: n,
-            got: w.nrows(),
-        });
-    }
+    check_square_of(w, "Gramian", n, "Gramian vs P0")?;
     let p0inv = p0
         .llt(Side::Lower)
         .map_err(|_| AnalysisError::InvalidParameter {
@@ -403,13 +408,7 @@ pub fn stripped(segments: &[Segment]) -> Result<(Mat<f64>, bool), AnalysisError>
     let mut blocks = Vec::new();
     let mut condition = true;
     for s in segments {
-        if check_square(&s.a, "segment system matrix")? != n {
-            return Err(AnalysisError::DimensionMismatch {
-                what: "segment size",
-                expected: n,
-                got: s.a.nrows(),
-            });
-        }
+        check_square_of(&s.a, "segment system matrix", n, "segment size")?;
         let q = observability_matrix(&s.a, &s.h)?;
         let rep = rank_report(&q, &vec![1.0; n], 0.5)?;
         let anorm = (0..n)
@@ -456,13 +455,7 @@ pub struct DegreeReport {
 /// The normalised posterior/prior covariance eigen-analysis.
 pub fn degree_of_observability(p0: &Mat<f64>, p: &Mat<f64>) -> Result<DegreeReport, AnalysisError> {
     let n = check_square(p0, "P0")?;
-    if check_square(p, "P")? != n {
-        return Err(AnalysisError::DimensionMismatch {
-            what: "P vs P0",
-            expected: n,
-            got: p.nrows(),
-        });
-    }
+    check_square_of(p, "P", n, "P vs P0")?;
     let e0 = p0
         .self_adjoint_eigen(Side::Lower)
         .map_err(|_| AnalysisError::NoConvergence("eigen-decomposition of P0"))?;
