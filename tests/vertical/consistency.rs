@@ -17,7 +17,7 @@ use kestrel::core::stats::chi_square_quantile;
 use kestrel::sim::{Experiment, RunRecord, SeedBank};
 use kestrel::vertical::Scenario;
 use kestrel::vertical::experiment::VerticalExperiment;
-use kestrel::vertical::reproduce::{Overrides, resolve, simulate};
+use kestrel::vertical::reproduce::simulate;
 use kestrel::vertical::scenario::Resolved;
 
 const CONSISTENT: [&str; 3] = [
@@ -31,14 +31,7 @@ fn resolved() -> Resolved {
     let mut sc = Scenario::paper();
     sc.trajectory
         .retain(|t| t.preset.as_deref() == Some("paper-2"));
-    resolve(
-        &sc,
-        &Overrides {
-            runs: Some(300),
-            ..Default::default()
-        },
-    )
-    .unwrap()
+    super::with_runs(&sc, 300)
 }
 
 #[test]

@@ -10,14 +10,7 @@ fn same_result_with_any_thread_count() {
     sc.run.windows = vec![[0.0, 60.0], [60.0, 120.0]];
     sc.trajectory.truncate(2);
     // 37 runs: more than two engine chunks, and not a multiple of the chunk size.
-    let resolved = resolve(
-        &sc,
-        &Overrides {
-            runs: Some(37),
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let resolved = super::with_runs(&sc, 37);
     let fingerprint = |threads| {
         let r = simulate(&resolved, threads, |_, _, _| {}).unwrap();
         r.iter()

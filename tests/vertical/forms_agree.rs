@@ -7,7 +7,7 @@
 //! 64 ε · 1e9 ≈ 1.4e-5 relative on every window statistic (measured: 2e-13).
 
 use kestrel::vertical::Scenario;
-use kestrel::vertical::reproduce::{Overrides, resolve, simulate};
+use kestrel::vertical::reproduce::simulate;
 
 #[test]
 fn every_form_gives_the_same_monte_carlo_result() {
@@ -18,14 +18,7 @@ fn every_form_gives_the_same_monte_carlo_result() {
         sc.run.windows = vec![[0.0, 60.0], [60.0, 120.0]];
         sc.trajectory
             .retain(|t| t.preset.as_deref() == Some("paper-2"));
-        let r = resolve(
-            &sc,
-            &Overrides {
-                runs: Some(6),
-                ..Default::default()
-            },
-        )
-        .unwrap();
+        let r = super::with_runs(&sc, 6);
         simulate(&r, 1, |_, _, _| {}).unwrap()[0]
             .summary
             .window_stats

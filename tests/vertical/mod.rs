@@ -10,3 +10,19 @@ mod noiseless;
 mod observability;
 mod perturbation;
 mod scenario;
+
+use kestrel::vertical::Scenario;
+use kestrel::vertical::reproduce::{Overrides, resolve};
+use kestrel::vertical::scenario::Resolved;
+
+/// `sc` resolved for `runs` Monte Carlo runs per trajectory, default seed.
+fn with_runs(sc: &Scenario, runs: usize) -> Resolved {
+    resolve(
+        sc,
+        &Overrides {
+            runs: Some(runs),
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}

@@ -68,7 +68,7 @@ fn bad_inputs_name_their_field() {
 
 #[test]
 fn a_second_order_loop_runs_every_variant() {
-    use kestrel::vertical::reproduce::{Overrides, resolve, simulate};
+    use kestrel::vertical::reproduce::simulate;
     // (s + 0.1)² : K1 = 0.2, K2 = 0.01 + 2ω_s², K3 = 0.
     let g = kestrel::ins::gains::LoopGains::from_time_constant(
         kestrel::ins::gains::LoopOrder::Second,
@@ -80,14 +80,7 @@ fn a_second_order_loop_runs_every_variant() {
         g.k1, g.k2
     );
     let sc = Scenario::from_toml(&toml).unwrap();
-    let r = resolve(
-        &sc,
-        &Overrides {
-            runs: Some(8),
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let r = super::with_runs(&sc, 8);
     let out = simulate(&r, 1, |_, _, _| {}).unwrap();
     for w in &out[0].summary.window_stats {
         assert!(w.rms.is_finite() && w.rms > 0.0, "{w:?}");
