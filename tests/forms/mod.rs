@@ -1,5 +1,6 @@
 //! Every numerical form on every reference model, the Grewal & Andrews example, properties.
 
+mod bad_input;
 mod conformance;
 mod grewal_andrews;
 mod properties;

@@ -24,31 +24,35 @@ use crate::scalar::{Scalar, c, eps, to_f64};
 /// Fast path: the plain sum of the entries. Non-finiteness is absorbing under addition
 /// (`∞ + a = ∞` for finite `a`, `∞ + (-∞) = NaN`, `NaN + a = NaN`), so if any entry is ±∞ or
 /// NaN the sum is not finite, in any association order. A finite sum therefore proves every
-/// entry finite with one add per entry (four independent accumulators keep the adds off one
-/// dependency chain: this check runs on every predict and update). A non-finite sum is either a
-/// non-finite entry or an overflow of the sum of finite entries; only then is the exact test
-/// run: `v - v` is 0 for finite `v` and NaN otherwise, and a sum of zeros cannot overflow.
+/// entry finite with one add per entry (this check runs on every predict and update). A
+/// non-finite sum is either a non-finite entry or an overflow of the sum of finite entries;
+/// only then are the entries tested one by one.
 #[inline(always)]
-#[allow(clippy::eq_op)] // `v - v` is the point: 0 for finite v, NaN otherwise.
 pub fn all_finite<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
     let s = m.as_slice();
-    sum4(s, |v| v).is_finite() || !sum4(s, |v| v - v).is_nan()
+    sum2(s).is_finite() || s.iter().all(|v| v.is_finite())
 }
 
-/// `Σ f(s_i)` with four independent accumulators.
+/// `Σ s_i` in two interleaved partial sums (even and odd positions), which the compiler
+/// keeps in the two lanes of one SSE2 register.
+///
+/// The partial sums start at `-0`, not `+0`: `-0 + v = v` exactly for every `v` (including
+/// `v = -0`), so the compiler may drop the first add, whereas `+0 + v` turns `-0` into `+0` and
+/// must be computed. (callgrind, the 5-state bench's conventional step: 919 instructions per
+/// step from `+0`, 912 from `-0`; `docs/performance.md`.)
 #[inline(always)]
-fn sum4<T: Scalar>(s: &[T], f: impl Fn(T) -> T) -> T {
-    let mut acc = [T::zero(); 4];
-    let mut chunks = s.chunks_exact(4);
-    for ch in &mut chunks {
-        for k in 0..4 {
-            acc[k] += f(ch[k]);
-        }
+fn sum2<T: Scalar>(s: &[T]) -> T {
+    let mut even = -T::zero();
+    let mut odd = -T::zero();
+    let mut pairs = s.chunks_exact(2);
+    for pair in &mut pairs {
+        even += pair[0];
+        odd += pair[1];
     }
-    for (k, v) in chunks.remainder().iter().enumerate() {
-        acc[k] += f(*v);
+    for v in pairs.remainder() {
+        even += *v;
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3])
+    even + odd
 }
 
 /// Whether every off-diagonal entry is exactly zero (branch-free: this runs on every predict

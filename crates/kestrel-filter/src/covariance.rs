@@ -23,8 +23,8 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::FilterError;
 use crate::innovation::{Gate, UpdateOutcome};
 use crate::traits::{
-    FormKind, Health, KalmanFilter, UpdateMode, batch_analysis, covariance_health, linearise,
-    passes, reset_states, sequential, sequential_innovation, validate_prior,
+    FormKind, Health, KalmanFilter, UpdateMode, batch_analysis, check_inputs, covariance_health,
+    inputs_or, linearise, passes, reset_states, sequential, sequential_innovation, validate_prior,
 };
 
 /// Which covariance update formula to use.
@@ -174,6 +174,9 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
             UpdateMode::Batch => {
                 let (inn, accepted) = batch_analysis(residual, &h, &r, &pht, gate)?;
                 if !accepted {
+                    // The deferred input checks (see `batch_analysis`): a NaN residual fails
+                    // every gate, and must be reported as an error, not as a rejection.
+                    check_inputs(&inn.residual, &h, &r)?;
                     return Ok(UpdateOutcome::Rejected(inn));
                 }
                 let x = self.x + inn.gain * inn.residual;
@@ -197,9 +200,15 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
             }
         };
         if !(all_finite(&x) && all_finite(&p)) {
-            return Err(FilterError::NonFinite {
-                what: "updated state or covariance",
-            });
+            // The deferred input checks first (see `batch_analysis`).
+            return Err(inputs_or(
+                &inn.residual,
+                &h,
+                &r,
+                FilterError::NonFinite {
+                    what: "updated state or covariance",
+                },
+            ));
         }
         self.x = x;
         self.p = p;

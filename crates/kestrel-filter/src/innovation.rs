@@ -72,7 +72,9 @@ impl<T: Scalar> Gate<T> {
 /// How `S^{-1}` is applied: closed form for a scalar, Cholesky solves otherwise (solve,
 /// don't invert).
 pub(crate) enum SSolver<T: Scalar, const M: usize> {
-    /// `1/s`.
+    /// The scalar `s` itself: `S^{-1} B = B / s`. Dividing, rather than multiplying by a stored
+    /// `1/s`, rounds once instead of twice and keeps one multiply off the gain's dependency
+    /// chain (`docs/performance.md`).
     Scalar(T),
     /// The Cholesky factor of `S`.
     Cholesky(Cholesky<T, nalgebra::Const<M>>),
@@ -83,7 +85,7 @@ impl<T: Scalar, const M: usize> SSolver<T, M> {
     #[inline]
     pub(crate) fn solve<const C: usize>(&self, b: &SMatrix<T, M, C>) -> SMatrix<T, M, C> {
         match self {
-            SSolver::Scalar(inv) => b * *inv,
+            SSolver::Scalar(s) => b / *s,
             SSolver::Cholesky(ch) => ch.solve(b),
         }
     }
@@ -112,9 +114,8 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
                 min_eigenvalue: to_f64(s0),
             });
         }
-        let inv = T::one() / s0;
-        let nis = residual[0] * residual[0] * inv;
-        return Ok((SSolver::Scalar(inv), nis, T::one()));
+        let nis = residual[0] * residual[0] / s0;
+        return Ok((SSolver::Scalar(s0), nis, T::one()));
     }
     let ev = symmetric_eigenvalues(s);
     let (lo, hi) = (ev[0], ev[M - 1]);

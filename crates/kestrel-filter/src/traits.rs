@@ -177,10 +177,33 @@ pub(crate) fn check_inputs<T: Scalar, const N: usize, const M: usize>(
     Ok(())
 }
 
+/// The error a failed update reports: the first failing input check if there is one (inputs
+/// are reported before what they caused), else `err`.
+#[cold]
+pub(crate) fn inputs_or<T: Scalar, const N: usize, const M: usize>(
+    residual: &SVector<T, M>,
+    h: &SMatrix<T, M, N>,
+    r: &SMatrix<T, M, M>,
+    err: FilterError,
+) -> FilterError {
+    check_inputs(residual, h, r).err().unwrap_or(err)
+}
+
 /// The batch pre-update analysis: `S = H P H^T + R`, its conditioning, NIS and gain.
 ///
 /// `pht = P⁻ H^T` is computed by the form from its own representation. Returns the
 /// byproducts and whether the gate passes. Refuses a numerically singular `S`.
+///
+/// The input checks ([`check_inputs`]) are *deferred*, not skipped: they run only on a path
+/// that is about to report a failure or a rejection ([`inputs_or`]), so that a bad input is
+/// still reported as itself, first. No bad input can reach a commit unreported, because in
+/// IEEE arithmetic a non-finite value poisons every sum it enters (`±∞ · 0 = NaN`,
+/// `∞ - ∞ = NaN`) and every entry of `H` and `R` enters `S`: each `H_mj` enters
+/// `(P H^T)_im = Σ_j P_ij H_mj` for every `i`, and `S = H (P H^T) + R` takes every entry of
+/// `P H^T` and of `R`. A finite `S` therefore proves `H` and `R` finite. The residual enters
+/// every entry of `x⁺ = x⁻ + K ν`, so the form's check that `x⁺` is finite proves `ν` finite;
+/// a non-finite `ν` also makes the NIS NaN, which fails every gate, and a gated rejection
+/// checks the inputs before it is returned.
 #[inline]
 pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
     residual: SVector<T, M>,
@@ -189,9 +212,8 @@ pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
     pht: &SMatrix<T, N, M>,
     gate: Option<Gate<T>>,
 ) -> Result<(Innovation<T, N, M>, bool), FilterError> {
-    check_inputs(&residual, h, r)?;
     let s = h * pht + r;
-    let (solver, nis, rcond) = analyse(&residual, &s)?;
+    let (solver, nis, rcond) = analyse(&residual, &s).map_err(|e| inputs_or(&residual, h, r, e))?;
     // K = P H^T S^{-1} = (S^{-1} H P)^T: solve, don't invert.
     let gain = solver.solve(&pht.transpose()).transpose();
     Ok((
