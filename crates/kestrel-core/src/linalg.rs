@@ -30,29 +30,42 @@ use crate::scalar::{Scalar, c, eps, to_f64};
 #[inline(always)]
 pub fn all_finite<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
     let s = m.as_slice();
-    sum2(s).is_finite() || s.iter().all(|v| v.is_finite())
+    let sum = if R * C <= 32 {
+        sum_lanes::<T, 2>(s)
+    } else {
+        sum_lanes::<T, 8>(s)
+    };
+    sum.is_finite() || s.iter().all(|v| v.is_finite())
 }
 
-/// `Σ s_i` in two interleaved partial sums (even and odd positions), which the compiler
-/// keeps in the two lanes of one SSE2 register.
+/// `Σ s_i` in `L` interleaved partial sums (partial sum `k` takes the entries at positions
+/// `k mod L`), which the compiler keeps in `L / 2` SSE2 registers of two lanes each.
 ///
-/// The partial sums start at `-0`, not `+0`: `-0 + v = v` exactly for every `v` (including
-/// `v = -0`), so the compiler may drop the first add, whereas `+0 + v` turns `-0` into `+0` and
-/// must be computed. (callgrind, the 5-state bench's conventional step: 919 instructions per
-/// step from `+0`, 912 from `-0`; `docs/performance.md`.)
+/// [`all_finite`] takes `L = 2` for up to 32 entries and `L = 8` above. One register does the
+/// fewest instructions, which decides a small fused step; but its adds form one dependency
+/// chain of `len / 2` adds, which decides a large matrix checked alone (`L = 2` for all sizes
+/// made the out-of-line f64 predict at n = 15 take 935 ns, against 868 ns with this choice, and
+/// no size gained from it; `docs/performance.md`).
 #[inline(always)]
-fn sum2<T: Scalar>(s: &[T]) -> T {
-    let mut even = -T::zero();
-    let mut odd = -T::zero();
-    let mut pairs = s.chunks_exact(2);
-    for pair in &mut pairs {
-        even += pair[0];
-        odd += pair[1];
+fn sum_lanes<T: Scalar, const L: usize>(s: &[T]) -> T {
+    let mut acc = [T::zero(); L];
+    let mut chunks = s.chunks_exact(L);
+    for chunk in &mut chunks {
+        for k in 0..L {
+            acc[k] += chunk[k];
+        }
     }
-    for v in pairs.remainder() {
-        even += *v;
+    for (k, v) in chunks.remainder().iter().enumerate() {
+        acc[k] += *v;
     }
-    even + odd
+    let mut width = L;
+    while width > 1 {
+        width /= 2;
+        for k in 0..width {
+            acc[k] += acc[k + width];
+        }
+    }
+    acc[0]
 }
 
 /// Whether every off-diagonal entry is exactly zero (branch-free: this runs on every predict
