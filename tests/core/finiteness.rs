@@ -36,6 +36,23 @@ fn the_cases_the_fast_path_cannot_decide() {
     let mut m = SMatrix::<f64, 3, 1>::repeat(f64::MAX);
     m[1] = f64::NAN;
     assert!(!all_finite(&m));
+    // Above 32 entries the fast path sums in eight lanes instead of two: the same cases there,
+    // with the non-finite entry in the last full chunk and in the remainder.
+    let big = SMatrix::<f64, 15, 15>::repeat(f64::MAX);
+    assert!(all_finite(&big));
+    for at in [223, 224] {
+        // Among huge entries (the sum overflows) and among ordinary ones (it does not, so only
+        // the fast path sees the NaN).
+        for fill in [f64::MAX, 1.0] {
+            let mut m = SMatrix::<f64, 15, 15>::repeat(fill);
+            m[at] = f64::NAN;
+            assert!(!all_finite(&m), "NaN at {at} among {fill}");
+        }
+    }
+    let mut m = SMatrix::<f64, 6, 6>::zeros();
+    m[0] = f64::INFINITY;
+    m[35] = f64::NEG_INFINITY;
+    assert!(!all_finite(&m));
     // f32 as well (its overflow threshold is reached much sooner).
     let big32 = SMatrix::<f32, 4, 4>::repeat(f32::MAX);
     assert!(all_finite(&big32));
@@ -46,11 +63,14 @@ fn the_cases_the_fast_path_cannot_decide() {
 
 proptest! {
     #[test]
-    fn agrees_with_the_definition(v in proptest::collection::vec(entry(), 25)) {
-        let m = SMatrix::<f64, 5, 5>::from_column_slice(&v);
+    fn agrees_with_the_definition(v in proptest::collection::vec(entry(), 36)) {
+        // Two-lane sums (up to 32 entries), both with a remainder of one.
+        let m = SMatrix::<f64, 5, 5>::from_column_slice(&v[..25]);
         prop_assert_eq!(all_finite(&m), definition(&m));
-        // A size that leaves a remainder after the four accumulators.
         let m7 = SMatrix::<f64, 7, 1>::from_column_slice(&v[..7]);
         prop_assert_eq!(all_finite(&m7), definition(&m7));
+        // Eight-lane sums (above 32 entries), with a remainder of four.
+        let m36 = SMatrix::<f64, 6, 6>::from_column_slice(&v);
+        prop_assert_eq!(all_finite(&m36), definition(&m36));
     }
 }

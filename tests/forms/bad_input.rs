@@ -92,10 +92,14 @@ fn cases<const M: usize>() -> Vec<(Rigged<M>, SVector<f64, M>)> {
 
 fn check<const M: usize>() {
     let p0 = SMatrix::<f64, N, N>::from_fn(|i, j| if i == j { 4.0 } else { 0.5 });
-    // No gate, a gate every update passes, and a gate every update fails: a NaN NIS must never
-    // turn a bad input into a rejection.
+    // No gate; a gate that passes even an infinite NIS (so the bad input reaches the result
+    // check); a gate that passes every finite NIS; a gate every update fails. A NaN or infinite
+    // NIS must never turn a bad input into a rejection.
     let gates = [
         None,
+        Some(Gate {
+            threshold: f64::INFINITY,
+        }),
         Some(Gate {
             threshold: f64::MAX,
         }),

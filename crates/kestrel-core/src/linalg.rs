@@ -39,7 +39,7 @@ pub fn all_finite<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C
 }
 
 /// `Σ s_i` in `L` interleaved partial sums (partial sum `k` takes the entries at positions
-/// `k mod L`), which the compiler keeps in `L / 2` SSE2 registers of two lanes each.
+/// `k mod L`), which the compiler keeps in SSE2 registers (`L / 2` of them for `f64`).
 ///
 /// [`all_finite`] takes `L = 2` for up to 32 entries and `L = 8` above. One register does the
 /// fewest instructions, which decides a small fused step; but its adds form one dependency

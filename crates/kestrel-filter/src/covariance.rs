@@ -174,8 +174,9 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
             UpdateMode::Batch => {
                 let (inn, accepted) = batch_analysis(residual, &h, &r, &pht, gate)?;
                 if !accepted {
-                    // The deferred input checks (see `batch_analysis`): a NaN residual fails
-                    // every gate, and must be reported as an error, not as a rejection.
+                    // The deferred input checks (see `batch_analysis`): a non-finite residual
+                    // fails every finite gate, and must be reported as an error, not as a
+                    // rejection.
                     check_inputs(&inn.residual, &h, &r)?;
                     return Ok(UpdateOutcome::Rejected(inn));
                 }

@@ -201,9 +201,10 @@ pub(crate) fn inputs_or<T: Scalar, const N: usize, const M: usize>(
 /// `∞ - ∞ = NaN`) and every entry of `H` and `R` enters `S`: each `H_mj` enters
 /// `(P H^T)_im = Σ_j P_ij H_mj` for every `i`, and `S = H (P H^T) + R` takes every entry of
 /// `P H^T` and of `R`. A finite `S` therefore proves `H` and `R` finite. The residual enters
-/// every entry of `x⁺ = x⁻ + K ν`, so the form's check that `x⁺` is finite proves `ν` finite;
-/// a non-finite `ν` also makes the NIS NaN, which fails every gate, and a gated rejection
-/// checks the inputs before it is returned.
+/// every entry of `x⁺ = x⁻ + K ν`, so the form's check that `x⁺` is finite proves `ν` finite.
+/// A non-finite `ν` makes the NIS NaN or `+∞`: a gate that rejects it checks the inputs before
+/// the rejection is returned, and one that passes it (a threshold of `+∞`) leaves it to the
+/// `x⁺` check.
 #[inline]
 pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
     residual: SVector<T, M>,
