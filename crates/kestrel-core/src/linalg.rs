@@ -294,25 +294,98 @@ pub fn udu_reconstruct<T: Scalar, const N: usize>(
 /// arithmetic is the same whatever the row order; the partial sums change only the rounding,
 /// within the same `γ_{2N}` bound (Higham §3.1).
 ///
-/// Always inlined into its caller (the UD predict): as an out-of-line call it cost about 15 ns
-/// of a 155 ns UD step on the 5-state bench (`docs/performance.md`).
-#[inline(always)]
+/// For `N <= MWGS_UNROLL` the pivot sweep is written out as `N` calls of one pivot step with
+/// constant indices, so that every inner loop has a constant trip count and is unrolled (and
+/// the upper-triangular `B` case is a separate instantiation, with constant `B` bounds); above
+/// that, the same step runs in a loop. Both are the same arithmetic in the same order, so the
+/// result does not depend on `N`'s side of the bound. On the 5-state bench the unrolled sweep
+/// made the UD step about 8% faster (`docs/performance.md`).
+#[inline]
 pub fn mwgs<T: Scalar, const N: usize>(
-    mut a: SMatrix<T, N, N>,
+    a: SMatrix<T, N, N>,
     da: &SVector<T, N>,
-    mut b: SMatrix<T, N, N>,
+    b: SMatrix<T, N, N>,
     db: &SVector<T, N>,
 ) -> Udu<T, N> {
-    // If B is upper triangular (as a noise factor U_q or the identity is), the row operations
-    // w_i -= U_ij w_j (j > i) keep row i of B zero left of column i, so every B-part dot
-    // product and update of the pair (i, j) can start at column j: about half the B work.
-    let b_upper = (0..N).all(|i| (0..i).all(|k| b[(i, k)] == T::zero()));
-    let mut u = SMatrix::<T, N, N>::identity();
-    let mut d = SVector::<T, N>::zeros();
-    let mut va = [T::zero(); N];
-    let mut vb = [T::zero(); N];
-    for j in (0..N).rev() {
-        let kb = if b_upper { j } else { 0 };
+    if (0..N).all(|i| (0..i).all(|k| b[(i, k)] == T::zero())) {
+        mwgs_upper(a, da, b, db)
+    } else {
+        Mwgs::new(a, b).sweep::<false>(da, db)
+    }
+}
+
+/// [`mwgs`] for an upper-triangular `B` (as a noise factor `U_q` or the identity is); the
+/// strict lower triangle of `b` is not read. The row operations `w_i -= U_ij w_j` (`j > i`)
+/// keep row `i` of `B` zero left of column `i`, so every `B`-part inner product and update of
+/// the pair `(i, j)` starts at column `j`: about half the `B` work.
+///
+/// Always inlined into its caller (the UD predict, whose `B` is always upper triangular): as
+/// an out-of-line call it cost about 15 ns of a 155 ns UD step on the 5-state bench.
+#[inline(always)]
+pub fn mwgs_upper<T: Scalar, const N: usize>(
+    a: SMatrix<T, N, N>,
+    da: &SVector<T, N>,
+    b: SMatrix<T, N, N>,
+    db: &SVector<T, N>,
+) -> Udu<T, N> {
+    Mwgs::new(a, b).sweep::<true>(da, db)
+}
+
+/// The largest `N` for which [`mwgs`] unrolls its pivot sweep.
+const MWGS_UNROLL: usize = 16;
+
+/// The working state of [`mwgs`]: the rows of `W` (as the blocks `A`, `B`) and the factors
+/// being built.
+struct Mwgs<T: Scalar, const N: usize> {
+    a: SMatrix<T, N, N>,
+    b: SMatrix<T, N, N>,
+    u: SMatrix<T, N, N>,
+    d: SVector<T, N>,
+}
+
+impl<T: Scalar, const N: usize> Mwgs<T, N> {
+    #[inline(always)]
+    fn new(a: SMatrix<T, N, N>, b: SMatrix<T, N, N>) -> Self {
+        Self {
+            a,
+            b,
+            u: SMatrix::<T, N, N>::identity(),
+            d: SVector::<T, N>::zeros(),
+        }
+    }
+
+    /// Pivots `j = N-1, …, 0`; `B_UPPER`: the `B` block is upper triangular.
+    #[inline(always)]
+    fn sweep<const B_UPPER: bool>(mut self, da: &SVector<T, N>, db: &SVector<T, N>) -> Udu<T, N> {
+        if N <= MWGS_UNROLL {
+            // Written out call by call: `c < N` and `N - 1 - c` are constants once `N` is, so
+            // each call is specialised to its pivot and the calls past `N` vanish.
+            macro_rules! pivots {
+                ($($c:literal)*) => {$(
+                    if $c < N {
+                        self.pivot::<B_UPPER>(N - 1 - $c, da, db);
+                    }
+                )*};
+            }
+            const { assert!(MWGS_UNROLL == 16, "one call per pivot up to MWGS_UNROLL") };
+            pivots!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+        } else {
+            for j in (0..N).rev() {
+                self.pivot::<B_UPPER>(j, da, db);
+            }
+        }
+        Udu {
+            u: self.u,
+            d: self.d,
+        }
+    }
+
+    /// Pivot `j`: `D_j`, then `U_ij` and the row update for every `i < j`.
+    #[inline(always)]
+    fn pivot<const B_UPPER: bool>(&mut self, j: usize, da: &SVector<T, N>, db: &SVector<T, N>) {
+        let (a, b) = (&mut self.a, &mut self.b);
+        let kb = if B_UPPER { j } else { 0 };
+        let (mut va, mut vb) = ([T::zero(); N], [T::zero(); N]);
         // v_j = D_w w_j once per j; D_j = <w_j, v_j>, U_ij = <w_i, v_j> / D_j.
         let (mut acc, mut sb) = ([T::zero(); 2], T::zero());
         for k in 0..N {
@@ -324,9 +397,9 @@ pub fn mwgs<T: Scalar, const N: usize>(
             sb += b[(j, k)] * vb[k];
         }
         let dj = (acc[0] + acc[1]) + sb;
-        d[j] = dj;
-        if dj <= T::zero() {
-            continue;
+        self.d[j] = dj;
+        if j == 0 || dj <= T::zero() {
+            return;
         }
         let inv_dj = T::one() / dj;
         for i in (0..j).rev() {
@@ -338,7 +411,7 @@ pub fn mwgs<T: Scalar, const N: usize>(
                 sb += b[(i, k)] * vb[k];
             }
             let uij = ((acc[0] + acc[1]) + sb) * inv_dj;
-            u[(i, j)] = uij;
+            self.u[(i, j)] = uij;
             for k in 0..N {
                 let aj = a[(j, k)];
                 a[(i, k)] -= uij * aj;
@@ -349,7 +422,6 @@ pub fn mwgs<T: Scalar, const N: usize>(
             }
         }
     }
-    Udu { u, d }
 }
 
 /// Householder triangularisation from the right: returns lower-triangular `S` with non-negative
@@ -514,6 +586,95 @@ mod tests {
         assert!(
             (udu_reconstruct(&f.u, &f.d) - expect).norm() < 64.0 * f64::EPSILON * expect.norm()
         );
+    }
+
+    /// A deterministic, well-spread test matrix (a linear congruential sequence in [-1, 1)).
+    fn lcg_matrix<const N: usize>(seed: u64) -> SMatrix<f64, N, N> {
+        let mut state = seed;
+        SMatrix::from_fn(|_, _| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        })
+    }
+
+    /// The sweep of [`mwgs`] as a plain loop over the pivots, whatever `N` (the unrolled
+    /// sweep's reference).
+    fn looped<const N: usize, const B_UPPER: bool>(
+        a: SMatrix<f64, N, N>,
+        da: &SVector<f64, N>,
+        b: SMatrix<f64, N, N>,
+        db: &SVector<f64, N>,
+    ) -> Udu<f64, N> {
+        let mut w = Mwgs::new(a, b);
+        for j in (0..N).rev() {
+            w.pivot::<B_UPPER>(j, da, db);
+        }
+        Udu { u: w.u, d: w.d }
+    }
+
+    /// The unrolled sweep (`N <= MWGS_UNROLL`) and the loop are the same arithmetic in the same
+    /// order, so they must agree bit for bit, for an upper-triangular and a general `B`.
+    fn unrolled_equals_looped<const N: usize>() {
+        let a = lcg_matrix::<N>(N as u64);
+        let b_general = lcg_matrix::<N>(100 + N as u64);
+        let b_upper = b_general.upper_triangle();
+        let da = lcg_matrix::<N>(200 + N as u64).column(0).map(|v| v * v);
+        let db = lcg_matrix::<N>(300 + N as u64).column(0).map(|v| v * v);
+        for (got, want) in [
+            (
+                mwgs(a, &da, b_upper, &db),
+                looped::<N, true>(a, &da, b_upper, &db),
+            ),
+            (
+                mwgs(a, &da, b_general, &db),
+                looped::<N, false>(a, &da, b_general, &db),
+            ),
+        ] {
+            const { assert!(N <= MWGS_UNROLL) };
+            for (g, w) in got
+                .u
+                .iter()
+                .chain(got.d.iter())
+                .zip(want.u.iter().chain(want.d.iter()))
+            {
+                assert_eq!(g.to_bits(), w.to_bits(), "N = {N}");
+            }
+        }
+    }
+
+    #[test]
+    fn mwgs_unrolled_sweep_equals_the_loop() {
+        unrolled_equals_looped::<1>();
+        unrolled_equals_looped::<2>();
+        unrolled_equals_looped::<5>();
+        unrolled_equals_looped::<8>();
+        unrolled_equals_looped::<16>();
+    }
+
+    /// Above `MWGS_UNROLL` the loop runs; its result must reproduce the weighted product.
+    #[test]
+    fn mwgs_looped_sweep_matches_weighted_product() {
+        const N: usize = 17;
+        const { assert!(N > MWGS_UNROLL) };
+        let a = lcg_matrix::<N>(1);
+        let b_general = lcg_matrix::<N>(2);
+        let da = lcg_matrix::<N>(3).column(0).map(|v| v * v + 0.1);
+        let db = lcg_matrix::<N>(4).column(0).map(|v| v * v);
+        for b in [b_general, b_general.upper_triangle()] {
+            let expect = a * SMatrix::<f64, N, N>::from_diagonal(&da) * a.transpose()
+                + b * SMatrix::<f64, N, N>::from_diagonal(&db) * b.transpose();
+            let f = mwgs(a, &da, b, &db);
+            // MWGS is backward stable: U D U^T is the Gram matrix of a perturbation of W of
+            // relative size O(N ε) per row (Björck 1967; Higham §19.8). Each entry of the
+            // Gram matrix is an inner product of 2N terms, with error γ_{2N} |W| D_w |W|^T
+            // (Higham §3.1); a factor 4 covers the row updates' own rounding.
+            let mag = a.abs() * SMatrix::<f64, N, N>::from_diagonal(&da) * a.abs().transpose()
+                + b.abs() * SMatrix::<f64, N, N>::from_diagonal(&db) * b.abs().transpose();
+            let tol = 4.0 * (2 * N) as f64 * f64::EPSILON * mag.norm();
+            assert!((udu_reconstruct(&f.u, &f.d) - expect).norm() < tol);
+        }
     }
 
     #[test]

@@ -19,7 +19,7 @@
 //! `O(N²)`; per time update `O(N³)`. References: Bierman, *Factorization Methods for Discrete
 //! Sequential Estimation* (1977); Thornton, NASA TM-33-798 (1976); Grewal & Andrews §6.5–6.6.
 
-use kestrel_core::linalg::{Udu, min_eigenvalue, mwgs, udu, udu_reconstruct};
+use kestrel_core::linalg::{Udu, min_eigenvalue, mwgs_upper, udu, udu_reconstruct};
 use kestrel_core::linalg::{all_finite, is_diagonal};
 use kestrel_core::scalar::to_f64;
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
@@ -131,10 +131,13 @@ fn bierman<T: Scalar, const N: usize>(
     // One reciprocal per α (N + 1 divisions instead of 3N): `1/α_{j-1}` serves `p_j` and,
     // with `1/α_j`, the `D_j` ratio; `1/α_N` the gain.
     let mut inv_prev = T::one() / r;
+    let max = <T as num_traits::Float>::max_value();
     for j in 0..N {
         let alpha_prev = alpha;
         alpha = alpha_prev + v[j] * f[j];
-        if !(alpha > T::zero() && alpha.is_finite()) {
+        // `0 < α <= MAX` is `α > 0 and finite` (false for NaN) in two float compares; `is_finite`
+        // compiles to integer bit tests on the dependency chain of every `α`.
+        if !(alpha > T::zero() && alpha <= max) {
             return Err(FilterError::NotPositiveDefiniteInnovation {
                 min_eigenvalue: to_f64(alpha),
             });
@@ -162,9 +165,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
     /// about 5 ns of a 130 ns UD step on the 5-state bench.
     #[inline(always)]
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
-        let x = step.phi * self.x;
-        let diagonal_q = is_diagonal(&step.qd);
-        let (uq, dq) = if diagonal_q {
+        let (uq, dq) = if is_diagonal(&step.qd) {
             (
                 SMatrix::<T, N, N>::identity(),
                 SVector::<T, N>::from_fn(|i, _| step.qd[(i, i)]),
@@ -182,7 +183,10 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
                     .fold(f64::INFINITY, |m, v| m.min(to_f64(v))),
             })
         })?;
-        let Udu { u, d } = mwgs(phi_times_unit_upper(&step.phi, &self.u), &self.d, uq, &dq);
+        // One sweep for both cases (`U_q` and `I` are both upper triangular); a second inlined
+        // sweep specialised to `U_q = I` made the first one slower.
+        let Udu { u, d } = mwgs_upper(phi_times_unit_upper(&step.phi, &self.u), &self.d, uq, &dq);
+        let x = step.phi * self.x;
         if !(all_finite(&x) && all_finite(&u)) {
             return Err(FilterError::NonFinite {
                 what: "predicted state or U",
