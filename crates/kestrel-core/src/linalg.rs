@@ -278,6 +278,38 @@ pub fn udu_reconstruct<T: Scalar, const N: usize>(
     ud * u.transpose()
 }
 
+/// The largest `N` whose row sweeps ([`mwgs`], [`householder_lower`]) are written out one
+/// step per index (`sweep!`).
+const UNROLL_MAX: usize = 16;
+
+/// `for $i in 0..$n { $body }`, written out one step per index when `$n <= UNROLL_MAX`.
+///
+/// With `$n` a const generic, each written-out step has a constant index after
+/// monomorphisation, so every loop inside `$body` whose bounds depend on the index gets a
+/// constant trip count and is unrolled, and the steps past `$n` vanish. Above the bound the
+/// same body runs in a plain loop. Both are the same arithmetic in the same order (the tests
+/// compare them bit for bit). Measured on the 5-state bench (`docs/performance.md`): the UD
+/// step 118.6 → 97.6 ns with the `mwgs` change it came with, the square-root step
+/// 180.7 → 174.7 ns; the out-of-line square-root predict at n = 15, 2503 → 2263 ns.
+macro_rules! sweep {
+    ($n:expr, |$i:ident| $body:expr) => {{
+        const { assert!(UNROLL_MAX == 16, "one written-out step per index up to UNROLL_MAX") };
+        if $n <= UNROLL_MAX {
+            sweep!(@steps $n, $i, $body, 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+        } else {
+            for $i in 0..$n {
+                $body;
+            }
+        }
+    }};
+    (@steps $n:expr, $i:ident, $body:expr, $($c:literal)*) => {$(
+        if $c < $n {
+            let $i: usize = $c;
+            $body;
+        }
+    )*};
+}
+
 /// Modified weighted Gram-Schmidt (Thornton 1976): given `W = [A B]` (`N x 2N`, as two blocks)
 /// and weights `D_w = diag(da, db)`, returns unit upper-triangular `U` and diagonal `D` with
 /// `U D U^T = A diag(da) A^T + B diag(db) B^T`.
@@ -294,12 +326,9 @@ pub fn udu_reconstruct<T: Scalar, const N: usize>(
 /// arithmetic is the same whatever the row order; the partial sums change only the rounding,
 /// within the same `γ_{2N}` bound (Higham §3.1).
 ///
-/// For `N <= MWGS_UNROLL` the pivot sweep is written out as `N` calls of one pivot step with
-/// constant indices, so that every inner loop has a constant trip count and is unrolled (and
-/// the upper-triangular `B` case is a separate instantiation, with constant `B` bounds); above
-/// that, the same step runs in a loop. Both are the same arithmetic in the same order, so the
-/// result does not depend on `N`'s side of the bound. On the 5-state bench the unrolled sweep
-/// made the UD step about 8% faster (`docs/performance.md`).
+/// The pivot sweep is one pivot step run by `sweep!`: written out with constant indices for
+/// `N <= 16` (so its inner loops are unrolled, and the upper-triangular `B` case, whose `B`
+/// bounds depend on the pivot, is a separate instantiation with constant bounds), a loop above.
 #[inline]
 pub fn mwgs<T: Scalar, const N: usize>(
     a: SMatrix<T, N, N>,
@@ -331,9 +360,6 @@ pub fn mwgs_upper<T: Scalar, const N: usize>(
     Mwgs::new(a, b).sweep::<true>(da, db)
 }
 
-/// The largest `N` for which [`mwgs`] unrolls its pivot sweep.
-const MWGS_UNROLL: usize = 16;
-
 /// The working state of [`mwgs`]: the rows of `W` (as the blocks `A`, `B`) and the factors
 /// being built.
 struct Mwgs<T: Scalar, const N: usize> {
@@ -357,23 +383,7 @@ impl<T: Scalar, const N: usize> Mwgs<T, N> {
     /// Pivots `j = N-1, …, 0`; `B_UPPER`: the `B` block is upper triangular.
     #[inline(always)]
     fn sweep<const B_UPPER: bool>(mut self, da: &SVector<T, N>, db: &SVector<T, N>) -> Udu<T, N> {
-        if N <= MWGS_UNROLL {
-            // Written out call by call: `c < N` and `N - 1 - c` are constants once `N` is, so
-            // each call is specialised to its pivot and the calls past `N` vanish.
-            macro_rules! pivots {
-                ($($c:literal)*) => {$(
-                    if $c < N {
-                        self.pivot::<B_UPPER>(N - 1 - $c, da, db);
-                    }
-                )*};
-            }
-            const { assert!(MWGS_UNROLL == 16, "one call per pivot up to MWGS_UNROLL") };
-            pivots!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
-        } else {
-            for j in (0..N).rev() {
-                self.pivot::<B_UPPER>(j, da, db);
-            }
-        }
+        sweep!(N, |c| self.pivot::<B_UPPER>(N - 1 - c, da, db));
         Udu {
             u: self.u,
             d: self.d,
@@ -428,7 +438,9 @@ impl<T: Scalar, const N: usize> Mwgs<T, N> {
 /// diagonal such that `[A B] Θ = [S 0]` for an orthogonal `Θ`, hence `S S^T = A A^T + B B^T`.
 ///
 /// Row `i` is reduced with one reflector acting on the active columns (columns `i..N` of `A`
-/// and all of `B`); rows above `i` are zero there already. Golub & Van Loan §5.1.
+/// and all of `B`); rows above `i` are zero there already. Golub & Van Loan §5.1. The rows
+/// are run by `sweep!` (written out with constant indices for `N <= 16`, a loop above), as in
+/// [`mwgs`].
 ///
 /// Always inlined into its caller (the square-root predict): as an out-of-line call it cost
 /// about 28 ns of a 213 ns square-root step on the 5-state bench (`docs/performance.md`).
@@ -437,66 +449,74 @@ pub fn householder_lower<T: Scalar, const N: usize>(
     mut a: SMatrix<T, N, N>,
     mut b: SMatrix<T, N, N>,
 ) -> SMatrix<T, N, N> {
-    for i in 0..N {
-        // Norm of the active part of row i.
-        let mut sigma = T::zero();
-        for k in i..N {
-            sigma += a[(i, k)] * a[(i, k)];
-        }
-        for k in 0..N {
-            sigma += b[(i, k)] * b[(i, k)];
-        }
-        let norm = Float::sqrt(sigma);
-        if norm == T::zero() {
-            continue;
-        }
-        let x0 = a[(i, i)];
-        // alpha = -sign(x0) * norm avoids cancellation in v0 = x0 - alpha.
-        let alpha = if x0 >= T::zero() { -norm } else { norm };
-        let v0 = x0 - alpha;
-        // v = (v0, a[i, i+1..], b[i, ..]); reflector H = I - 2 v v^T / (v^T v),
-        // v^T v = sigma - x0² + v0² = -2 alpha v0 (exact identity used for stability).
-        let vtv = -(alpha + alpha) * v0;
-        if vtv == T::zero() {
-            continue;
-        }
-        let two_over = (T::one() + T::one()) / vtv;
-        // Row i itself becomes (alpha, 0, ..., 0): written after the other rows are reflected.
-        for r in i + 1..N {
-            let mut dot = a[(r, i)] * v0;
-            for k in i + 1..N {
-                dot += a[(r, k)] * a[(i, k)];
-            }
-            for k in 0..N {
-                dot += b[(r, k)] * b[(i, k)];
-            }
-            let f = dot * two_over;
-            a[(r, i)] -= f * v0;
-            for k in i + 1..N {
-                let vi = a[(i, k)];
-                a[(r, k)] -= f * vi;
-            }
-            for k in 0..N {
-                let vi = b[(i, k)];
-                b[(r, k)] -= f * vi;
-            }
-        }
-        a[(i, i)] = alpha;
-        for k in i + 1..N {
-            a[(i, k)] = T::zero();
-        }
-        for k in 0..N {
-            b[(i, k)] = T::zero();
-        }
-        if alpha < T::zero() {
-            // Flip the sign of column i (rows i..N): a diagonal ±1 factor of Θ.
-            for r in i..N {
-                a[(r, i)] = -a[(r, i)];
-            }
-        }
-    }
+    sweep!(N, |i| householder_row(i, &mut a, &mut b));
     // Zero the strict upper triangle exactly (it is zero up to the writes above).
     a.lower_triangle()
+}
+
+/// Row `i` of [`householder_lower`].
+#[inline(always)]
+fn householder_row<T: Scalar, const N: usize>(
+    i: usize,
+    a: &mut SMatrix<T, N, N>,
+    b: &mut SMatrix<T, N, N>,
+) {
+    // Norm of the active part of row i.
+    let mut sigma = T::zero();
+    for k in i..N {
+        sigma += a[(i, k)] * a[(i, k)];
+    }
+    for k in 0..N {
+        sigma += b[(i, k)] * b[(i, k)];
+    }
+    let norm = Float::sqrt(sigma);
+    if norm == T::zero() {
+        return;
+    }
+    let x0 = a[(i, i)];
+    // alpha = -sign(x0) * norm avoids cancellation in v0 = x0 - alpha.
+    let alpha = if x0 >= T::zero() { -norm } else { norm };
+    let v0 = x0 - alpha;
+    // v = (v0, a[i, i+1..], b[i, ..]); reflector H = I - 2 v v^T / (v^T v),
+    // v^T v = sigma - x0² + v0² = -2 alpha v0 (exact identity used for stability).
+    let vtv = -(alpha + alpha) * v0;
+    if vtv == T::zero() {
+        return;
+    }
+    let two_over = (T::one() + T::one()) / vtv;
+    // Row i itself becomes (alpha, 0, ..., 0): written after the other rows are reflected.
+    for r in i + 1..N {
+        let mut dot = a[(r, i)] * v0;
+        for k in i + 1..N {
+            dot += a[(r, k)] * a[(i, k)];
+        }
+        for k in 0..N {
+            dot += b[(r, k)] * b[(i, k)];
+        }
+        let f = dot * two_over;
+        a[(r, i)] -= f * v0;
+        for k in i + 1..N {
+            let vi = a[(i, k)];
+            a[(r, k)] -= f * vi;
+        }
+        for k in 0..N {
+            let vi = b[(i, k)];
+            b[(r, k)] -= f * vi;
+        }
+    }
+    a[(i, i)] = alpha;
+    for k in i + 1..N {
+        a[(i, k)] = T::zero();
+    }
+    for k in 0..N {
+        b[(i, k)] = T::zero();
+    }
+    if alpha < T::zero() {
+        // Flip the sign of column i (rows i..N): a diagonal ±1 factor of Θ.
+        for r in i..N {
+            a[(r, i)] = -a[(r, i)];
+        }
+    }
 }
 
 /// A lower-triangular or UDU-based square root `L` with `L L^T = P` for a symmetric PSD `P`
@@ -614,7 +634,7 @@ mod tests {
         Udu { u: w.u, d: w.d }
     }
 
-    /// The unrolled sweep (`N <= MWGS_UNROLL`) and the loop are the same arithmetic in the same
+    /// The unrolled sweep (`N <= UNROLL_MAX`) and the loop are the same arithmetic in the same
     /// order, so they must agree bit for bit, for an upper-triangular and a general `B`.
     fn unrolled_equals_looped<const N: usize>() {
         let a = lcg_matrix::<N>(N as u64);
@@ -632,7 +652,7 @@ mod tests {
                 looped::<N, false>(a, &da, b_general, &db),
             ),
         ] {
-            const { assert!(N <= MWGS_UNROLL) };
+            const { assert!(N <= UNROLL_MAX) };
             for (g, w) in got
                 .u
                 .iter()
@@ -653,11 +673,11 @@ mod tests {
         unrolled_equals_looped::<16>();
     }
 
-    /// Above `MWGS_UNROLL` the loop runs; its result must reproduce the weighted product.
+    /// Above `UNROLL_MAX` the loop runs; its result must reproduce the weighted product.
     #[test]
     fn mwgs_looped_sweep_matches_weighted_product() {
         const N: usize = 17;
-        const { assert!(N > MWGS_UNROLL) };
+        const { assert!(N > UNROLL_MAX) };
         let a = lcg_matrix::<N>(1);
         let b_general = lcg_matrix::<N>(2);
         let da = lcg_matrix::<N>(3).column(0).map(|v| v * v + 0.1);
@@ -675,6 +695,54 @@ mod tests {
             let tol = 4.0 * (2 * N) as f64 * f64::EPSILON * mag.norm();
             assert!((udu_reconstruct(&f.u, &f.d) - expect).norm() < tol);
         }
+    }
+
+    /// [`householder_lower`] as a plain loop over the rows, whatever `N`.
+    fn householder_looped<const N: usize>(
+        mut a: SMatrix<f64, N, N>,
+        mut b: SMatrix<f64, N, N>,
+    ) -> SMatrix<f64, N, N> {
+        for i in 0..N {
+            householder_row(i, &mut a, &mut b);
+        }
+        a.lower_triangle()
+    }
+
+    fn householder_unrolled_equals_looped<const N: usize>() {
+        const { assert!(N <= UNROLL_MAX) };
+        let (a, b) = (
+            lcg_matrix::<N>(400 + N as u64),
+            lcg_matrix::<N>(500 + N as u64),
+        );
+        let (got, want) = (householder_lower(a, b), householder_looped(a, b));
+        for (g, w) in got.iter().zip(want.iter()) {
+            assert_eq!(g.to_bits(), w.to_bits(), "N = {N}");
+        }
+    }
+
+    #[test]
+    fn householder_unrolled_sweep_equals_the_loop() {
+        householder_unrolled_equals_looped::<1>();
+        householder_unrolled_equals_looped::<2>();
+        householder_unrolled_equals_looped::<5>();
+        householder_unrolled_equals_looped::<16>();
+    }
+
+    /// Above `UNROLL_MAX` the loop runs; `S S^T` must reproduce `A A^T + B B^T`.
+    #[test]
+    fn householder_looped_sweep_is_a_square_root() {
+        const N: usize = 17;
+        const { assert!(N > UNROLL_MAX) };
+        let (a, b) = (lcg_matrix::<N>(5), lcg_matrix::<N>(6));
+        let s = householder_lower(a, b);
+        let expect = a * a.transpose() + b * b.transpose();
+        // Householder QR is backward stable: S S^T = (W + E)(W + E)^T with ||E|| of order
+        // N ε ||W|| (Higham §19.3); the product adds γ_{2N} |W||W|^T entrywise. With
+        // ||W W^T|| <= ||W||², a factor 4 (2N) ε ||W||² bounds both.
+        let w2 = a.norm_squared() + b.norm_squared();
+        let tol = 4.0 * (2 * N) as f64 * f64::EPSILON * w2;
+        assert!((s * s.transpose() - expect).norm() < tol);
+        assert!((0..N).all(|i| s[(i, i)] >= 0.0));
     }
 
     #[test]
