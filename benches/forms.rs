@@ -8,7 +8,9 @@
 //!   unchecked, and the conventional loop with kestrel's checks written by hand), adskalman (optimal and Joseph updates) and bayes_estimate's UD filter. Before any
 //!   timing, every implementation runs 2000 steps and must produce the same estimate.
 //! - `predict/{f64,f32}/{form}/{n}` and `update/...`: each form's predict and update alone at
-//!   n = 4, 5, 9, 15.
+//!   n = 4, 5, 9, 15, with a diagonal `Q_d`.
+//! - `predict-full-q/f64/{form}/{n}`: the predict alone at n = 5, 9 with a full `Q_d` (as Van
+//!   Loan's discretisation gives), where the factored forms factorise `Q_d` every step.
 //!
 //! Run: `cargo bench --bench forms` (full), or `cargo bench --bench forms -- bench5` (peers).
 //! Results and how to read them: `docs/performance.md`.
@@ -422,6 +424,33 @@ fn model<T: Scalar, const N: usize>()
     )
 }
 
+/// The predict alone with a full `Q_d = diag(q) + G G^T` (`G` lower triangular, small), so that
+/// the factored forms factorise `Q_d` every step.
+fn full_q_at<const N: usize>(c: &mut Criterion) {
+    let (mut step, _, p0) = model::<f64, N>();
+    let g = SMatrix::<f64, N, N>::from_fn(|i, j| {
+        if j <= i {
+            1e-3 * ((i + 2 * j) as f64).sin()
+        } else {
+            0.0
+        }
+    });
+    step.qd += g * g.transpose();
+    for form in FormKind::ALL {
+        let f0 = AnyFilter::<f64, N>::new(form, SVector::zeros(), p0, UpdateMode::Batch).unwrap();
+        c.bench_with_input(
+            BenchmarkId::new(format!("predict-full-q/f64/{}", form.id()), N),
+            &N,
+            |b, _| {
+                let mut f = f0.clone();
+                b.iter(|| {
+                    f.predict(black_box(&step)).unwrap();
+                })
+            },
+        );
+    }
+}
+
 fn forms_at<T: Scalar, const N: usize>(c: &mut Criterion, ty: &str) {
     let (step, sensor, p0) = model::<T, N>();
     for form in FormKind::ALL {
@@ -463,6 +492,8 @@ fn sizes(c: &mut Criterion) {
     forms_at::<f32, 5>(c, "f32");
     forms_at::<f32, 9>(c, "f32");
     forms_at::<f32, 15>(c, "f32");
+    full_q_at::<5>(c);
+    full_q_at::<9>(c);
 }
 
 fn config() -> Criterion {
