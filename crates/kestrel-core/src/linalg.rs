@@ -4,7 +4,8 @@
 //!   symmetric positive semi-definite matrix, and [`udu_reconstruct`]. Bierman (1977),
 //!   *Factorization Methods for Discrete Sequential Estimation*, §III.
 //! - [`mwgs`]: Thornton's modified weighted Gram-Schmidt re-factorisation
-//!   `W D_w W^T = U D U^T`, with `W = [A B]` given as two `N x N` blocks. Thornton (1976),
+//!   `W D_w W^T = U D U^T`, with `W = [A B]` given as two `N x N` blocks ([`mwgs_upper`] when
+//!   `B` is upper triangular, as in the UD time update). Thornton (1976),
 //!   *Triangular covariance factorizations for Kalman filtering*, NASA TM-33-798; Grewal &
 //!   Andrews, *Kalman Filtering: Theory and Practice*, §6.6.
 //! - [`householder_lower`]: an orthogonal (Householder) triangularisation `[A B] Θ = [S 0]`
@@ -288,9 +289,9 @@ const UNROLL_MAX: usize = 16;
 /// monomorphisation, so every loop inside `$body` whose bounds depend on the index gets a
 /// constant trip count and is unrolled, and the steps past `$n` vanish. Above the bound the
 /// same body runs in a plain loop. Both are the same arithmetic in the same order (the tests
-/// compare them bit for bit). Measured on the 5-state bench (`docs/performance.md`): the UD
-/// step 118.6 → 97.6 ns with the `mwgs` change it came with, the square-root step
-/// 180.7 → 174.7 ns; the out-of-line square-root predict at n = 15, 2503 → 2263 ns.
+/// compare them bit for bit). On the 5-state bench the UD step went from 118.6 to 97.6 ns
+/// (with [`mwgs_upper`], which it came with) and the square-root step from 180.7 to 174.7 ns
+/// (`docs/performance.md`, session 5).
 macro_rules! sweep {
     ($n:expr, |$i:ident| $body:expr) => {{
         const { assert!(UNROLL_MAX == 16, "one written-out step per index up to UNROLL_MAX") };
@@ -343,8 +344,8 @@ pub fn mwgs<T: Scalar, const N: usize>(
     }
 }
 
-/// [`mwgs`] for an upper-triangular `B` (as a noise factor `U_q` or the identity is); the
-/// strict lower triangle of `b` is not read. The row operations `w_i -= U_ij w_j` (`j > i`)
+/// [`mwgs`] for an upper-triangular `B` (as a noise factor `U_q` or the identity is): the
+/// strict lower triangle of `b` is taken as zero and not read. The row operations `w_i -= U_ij w_j` (`j > i`)
 /// keep row `i` of `B` zero left of column `i`, so every `B`-part inner product and update of
 /// the pair `(i, j)` starts at column `j`: about half the `B` work.
 ///
@@ -671,6 +672,29 @@ mod tests {
         unrolled_equals_looped::<5>();
         unrolled_equals_looped::<8>();
         unrolled_equals_looped::<16>();
+    }
+
+    /// `mwgs_upper` reads only the upper triangle of `B`: with garbage below the diagonal it
+    /// must give, bit for bit, what `mwgs` gives for the upper triangle.
+    #[test]
+    fn mwgs_upper_ignores_the_strict_lower_triangle() {
+        const N: usize = 5;
+        let a = lcg_matrix::<N>(7);
+        let b = lcg_matrix::<N>(8);
+        let da = lcg_matrix::<N>(9).column(0).map(|v| v * v);
+        let db = lcg_matrix::<N>(10).column(0).map(|v| v * v);
+        let (got, want) = (
+            mwgs_upper(a, &da, b, &db),
+            mwgs(a, &da, b.upper_triangle(), &db),
+        );
+        for (g, w) in got
+            .u
+            .iter()
+            .chain(got.d.iter())
+            .zip(want.u.iter().chain(want.d.iter()))
+        {
+            assert_eq!(g.to_bits(), w.to_bits());
+        }
     }
 
     /// Above `UNROLL_MAX` the loop runs; its result must reproduce the weighted product.

@@ -3,7 +3,8 @@
 //!
 //! Time update (Thornton 1976): with `Q_d = U_q D_q U_q^T`,
 //! `P⁻ = [Φ U, U_q] diag(D, D_q) [Φ U, U_q]^T`, re-factorised by modified weighted
-//! Gram-Schmidt ([`kestrel_core::linalg::mwgs`]). A diagonal `Q_d` is used as is (`U_q = I`).
+//! Gram-Schmidt ([`kestrel_core::linalg::mwgs_upper`]: `U_q` is upper triangular). A diagonal
+//! `Q_d` is used as is (`U_q = I`).
 //!
 //! Scalar measurement update (Bierman 1977, §V.3), for `z = h^T x + v`, `E[v²] = r`:
 //!
