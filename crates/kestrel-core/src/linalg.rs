@@ -345,9 +345,9 @@ pub fn mwgs<T: Scalar, const N: usize>(
 }
 
 /// [`mwgs`] for an upper-triangular `B` (as a noise factor `U_q` or the identity is): the
-/// strict lower triangle of `b` is taken as zero and not read. The row operations `w_i -= U_ij w_j` (`j > i`)
-/// keep row `i` of `B` zero left of column `i`, so every `B`-part inner product and update of
-/// the pair `(i, j)` starts at column `j`: about half the `B` work.
+/// strict lower triangle of `b` is taken as zero and not read. The row operations
+/// `w_i -= U_ij w_j` (`j > i`) keep row `i` of `B` zero left of column `i`, so every `B`-part
+/// inner product and update of the pair `(i, j)` starts at column `j`: about half the `B` work.
 ///
 /// Always inlined into its caller (the UD predict, whose `B` is always upper triangular): as
 /// an out-of-line call it cost about 15 ns of a 155 ns UD step on the 5-state bench.

@@ -136,8 +136,8 @@ fn bierman<T: Scalar, const N: usize>(
     for j in 0..N {
         let alpha_prev = alpha;
         alpha = alpha_prev + v[j] * f[j];
-        // `0 < α <= MAX` is `α > 0 and finite` (false for NaN) in two float compares; `is_finite`
-        // compiles to integer bit tests on the dependency chain of every `α`.
+        // `0 < α <= MAX` is `α > 0 and finite` (false for NaN) in two float compares;
+        // `is_finite` compiled to about 15 integer instructions per `α`.
         if !(alpha > T::zero() && alpha <= max) {
             return Err(FilterError::NotPositiveDefiniteInnovation {
                 min_eigenvalue: to_f64(alpha),
