@@ -609,15 +609,28 @@ mod tests {
         );
     }
 
-    /// A deterministic, well-spread test matrix (a linear congruential sequence in [-1, 1)).
-    fn lcg_matrix<const N: usize>(seed: u64) -> SMatrix<f64, N, N> {
-        let mut state = seed;
-        SMatrix::from_fn(|_, _| {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        })
+    /// A reproducible pseudo-random test matrix, entries uniform in [-1, 1).
+    fn random_matrix<const N: usize>(seed: u64) -> SMatrix<f64, N, N> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        SMatrix::from_fn(|_, _| rng.random_range(-1.0..1.0))
+    }
+
+    /// Non-negative weights for [`mwgs`]: the squares of a random vector.
+    fn random_weights<const N: usize>(seed: u64) -> SVector<f64, N> {
+        random_matrix::<N>(seed).column(0).map(|v| v * v)
+    }
+
+    /// Asserts that two sequences of values are identical bit for bit.
+    fn assert_same_bits<'a>(
+        got: impl IntoIterator<Item = &'a f64>,
+        want: impl IntoIterator<Item = &'a f64>,
+        what: &str,
+    ) {
+        let bits = |v: &f64| v.to_bits();
+        let got: Vec<u64> = got.into_iter().map(bits).collect();
+        let want: Vec<u64> = want.into_iter().map(bits).collect();
+        assert_eq!(got, want, "{what}");
     }
 
     /// The sweep of [`mwgs`] as a plain loop over the pivots, whatever `N` (the unrolled
@@ -638,11 +651,11 @@ mod tests {
     /// The unrolled sweep (`N <= UNROLL_MAX`) and the loop are the same arithmetic in the same
     /// order, so they must agree bit for bit, for an upper-triangular and a general `B`.
     fn unrolled_equals_looped<const N: usize>() {
-        let a = lcg_matrix::<N>(N as u64);
-        let b_general = lcg_matrix::<N>(100 + N as u64);
+        let a = random_matrix::<N>(N as u64);
+        let b_general = random_matrix::<N>(100 + N as u64);
         let b_upper = b_general.upper_triangle();
-        let da = lcg_matrix::<N>(200 + N as u64).column(0).map(|v| v * v);
-        let db = lcg_matrix::<N>(300 + N as u64).column(0).map(|v| v * v);
+        let da = random_weights::<N>(200 + N as u64);
+        let db = random_weights::<N>(300 + N as u64);
         for (got, want) in [
             (
                 mwgs(a, &da, b_upper, &db),
@@ -654,14 +667,12 @@ mod tests {
             ),
         ] {
             const { assert!(N <= UNROLL_MAX) };
-            for (g, w) in got
-                .u
-                .iter()
-                .chain(got.d.iter())
-                .zip(want.u.iter().chain(want.d.iter()))
-            {
-                assert_eq!(g.to_bits(), w.to_bits(), "N = {N}");
-            }
+            let what = format!("N = {N}");
+            assert_same_bits(
+                got.u.iter().chain(&got.d),
+                want.u.iter().chain(&want.d),
+                &what,
+            );
         }
     }
 
@@ -679,22 +690,20 @@ mod tests {
     #[test]
     fn mwgs_upper_ignores_the_strict_lower_triangle() {
         const N: usize = 5;
-        let a = lcg_matrix::<N>(7);
-        let b = lcg_matrix::<N>(8);
-        let da = lcg_matrix::<N>(9).column(0).map(|v| v * v);
-        let db = lcg_matrix::<N>(10).column(0).map(|v| v * v);
+        let a = random_matrix::<N>(7);
+        let b = random_matrix::<N>(8);
+        let da = random_weights::<N>(9);
+        let db = random_weights::<N>(10);
         let (got, want) = (
             mwgs_upper(a, &da, b, &db),
             mwgs(a, &da, b.upper_triangle(), &db),
         );
-        for (g, w) in got
-            .u
-            .iter()
-            .chain(got.d.iter())
-            .zip(want.u.iter().chain(want.d.iter()))
-        {
-            assert_eq!(g.to_bits(), w.to_bits());
-        }
+        let what = "mwgs_upper against mwgs";
+        assert_same_bits(
+            got.u.iter().chain(&got.d),
+            want.u.iter().chain(&want.d),
+            what,
+        );
     }
 
     /// Above `UNROLL_MAX` the loop runs; its result must reproduce the weighted product.
@@ -702,10 +711,10 @@ mod tests {
     fn mwgs_looped_sweep_matches_weighted_product() {
         const N: usize = 17;
         const { assert!(N > UNROLL_MAX) };
-        let a = lcg_matrix::<N>(1);
-        let b_general = lcg_matrix::<N>(2);
-        let da = lcg_matrix::<N>(3).column(0).map(|v| v * v + 0.1);
-        let db = lcg_matrix::<N>(4).column(0).map(|v| v * v);
+        let a = random_matrix::<N>(1);
+        let b_general = random_matrix::<N>(2);
+        let da = random_weights::<N>(3).add_scalar(0.1);
+        let db = random_weights::<N>(4);
         for b in [b_general, b_general.upper_triangle()] {
             let expect = a * SMatrix::<f64, N, N>::from_diagonal(&da) * a.transpose()
                 + b * SMatrix::<f64, N, N>::from_diagonal(&db) * b.transpose();
@@ -713,7 +722,8 @@ mod tests {
             // MWGS is backward stable: U D U^T is the Gram matrix of a perturbation of W of
             // relative size O(N ε) per row (Björck 1967; Higham §19.8). Each entry of the
             // Gram matrix is an inner product of 2N terms, with error γ_{2N} |W| D_w |W|^T
-            // (Higham §3.1); a factor 4 covers the row updates' own rounding.
+            // (Higham §3.1); a factor 4 covers the row updates' own rounding. A worst-case
+            // bound: the error measured with these inputs is about 0.3% of it.
             let mag = a.abs() * SMatrix::<f64, N, N>::from_diagonal(&da) * a.abs().transpose()
                 + b.abs() * SMatrix::<f64, N, N>::from_diagonal(&db) * b.abs().transpose();
             let tol = 4.0 * (2 * N) as f64 * f64::EPSILON * mag.norm();
@@ -735,13 +745,11 @@ mod tests {
     fn householder_unrolled_equals_looped<const N: usize>() {
         const { assert!(N <= UNROLL_MAX) };
         let (a, b) = (
-            lcg_matrix::<N>(400 + N as u64),
-            lcg_matrix::<N>(500 + N as u64),
+            random_matrix::<N>(400 + N as u64),
+            random_matrix::<N>(500 + N as u64),
         );
         let (got, want) = (householder_lower(a, b), householder_looped(a, b));
-        for (g, w) in got.iter().zip(want.iter()) {
-            assert_eq!(g.to_bits(), w.to_bits(), "N = {N}");
-        }
+        assert_same_bits(&got, &want, &format!("N = {N}"));
     }
 
     #[test]
@@ -757,12 +765,13 @@ mod tests {
     fn householder_looped_sweep_is_a_square_root() {
         const N: usize = 17;
         const { assert!(N > UNROLL_MAX) };
-        let (a, b) = (lcg_matrix::<N>(5), lcg_matrix::<N>(6));
+        let (a, b) = (random_matrix::<N>(5), random_matrix::<N>(6));
         let s = householder_lower(a, b);
         let expect = a * a.transpose() + b * b.transpose();
         // Householder QR is backward stable: S S^T = (W + E)(W + E)^T with ||E|| of order
         // N ε ||W|| (Higham §19.3); the product adds γ_{2N} |W||W|^T entrywise. With
-        // ||W W^T|| <= ||W||², a factor 4 (2N) ε ||W||² bounds both.
+        // ||W W^T|| <= ||W||², a factor 4 (2N) ε ||W||² bounds both. A worst-case bound: the
+        // error measured with these inputs is about 0.3% of it.
         let w2 = a.norm_squared() + b.norm_squared();
         let tol = 4.0 * (2 * N) as f64 * f64::EPSILON * w2;
         assert!((s * s.transpose() - expect).norm() < tol);
