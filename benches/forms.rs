@@ -438,33 +438,30 @@ fn full_q_at<const N: usize>(c: &mut Criterion) {
     step.qd += g * g.transpose();
     for form in FormKind::ALL {
         let f0 = AnyFilter::<f64, N>::new(form, SVector::zeros(), p0, UpdateMode::Batch).unwrap();
-        c.bench_with_input(
-            BenchmarkId::new(format!("predict-full-q/f64/{}", form.id()), N),
-            &N,
-            |b, _| {
-                let mut f = f0.clone();
-                b.iter(|| {
-                    f.predict(black_box(&step)).unwrap();
-                })
-            },
-        );
+        bench_predict(c, &format!("predict-full-q/f64/{}", form.id()), &f0, &step);
     }
+}
+
+/// One predict per iteration of a clone of `f0`, as `{group}/{N}`.
+fn bench_predict<T: Scalar, const N: usize>(
+    c: &mut Criterion,
+    group: &str,
+    f0: &AnyFilter<T, N>,
+    step: &DiscreteStep<T, N>,
+) {
+    c.bench_with_input(BenchmarkId::new(group, N), &N, |b, _| {
+        let mut f = f0.clone();
+        b.iter(|| {
+            f.predict(black_box(step)).unwrap();
+        })
+    });
 }
 
 fn forms_at<T: Scalar, const N: usize>(c: &mut Criterion, ty: &str) {
     let (step, sensor, p0) = model::<T, N>();
     for form in FormKind::ALL {
         let f0 = AnyFilter::<T, N>::new(form, SVector::zeros(), p0, UpdateMode::Batch).unwrap();
-        c.bench_with_input(
-            BenchmarkId::new(format!("predict/{ty}/{}", form.id()), N),
-            &N,
-            |b, _| {
-                let mut f = f0.clone();
-                b.iter(|| {
-                    f.predict(black_box(&step)).unwrap();
-                })
-            },
-        );
+        bench_predict(c, &format!("predict/{ty}/{}", form.id()), &f0, &step);
         c.bench_with_input(
             BenchmarkId::new(format!("update/{ty}/{}", form.id()), N),
             &N,
