@@ -415,7 +415,7 @@ fn model<T: Scalar, const N: usize>()
         SMatrix::<f64, N, N>::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| 10.0 + i as f64))
             .map(c::<T>);
     (
-        DiscreteStep { phi, qd },
+        DiscreteStep::new(phi, qd).expect("a finite step"),
         LinearSensor {
             h,
             r: Matrix1::new(c(4.0)),
@@ -427,7 +427,7 @@ fn model<T: Scalar, const N: usize>()
 /// The predict alone with a full `Q_d = diag(q) + G G^T` (`G` lower triangular, small), so that
 /// the factored forms factorise `Q_d` every step.
 fn full_q_at<const N: usize>(c: &mut Criterion) {
-    let (mut step, _, p0) = model::<f64, N>();
+    let (step, _, p0) = model::<f64, N>();
     let g = SMatrix::<f64, N, N>::from_fn(|i, j| {
         if j <= i {
             1e-3 * ((i + 2 * j) as f64).sin()
@@ -435,7 +435,7 @@ fn full_q_at<const N: usize>(c: &mut Criterion) {
             0.0
         }
     });
-    step.qd += g * g.transpose();
+    let step = DiscreteStep::new(*step.phi(), step.qd() + g * g.transpose()).expect("finite");
     for form in FormKind::ALL {
         let f0 = AnyFilter::<f64, N>::new(form, SVector::zeros(), p0, UpdateMode::Batch).unwrap();
         bench_predict(c, &format!("predict-full-q/f64/{}", form.id()), &f0, &step);

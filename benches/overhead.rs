@@ -15,14 +15,14 @@ use std::hint::black_box;
 /// The products alone.
 #[inline(never)]
 fn raw(x: &mut SVector<f64, 5>, p: &mut SMatrix<f64, 5, 5>, s: &DiscreteStep<f64, 5>) {
-    *x = s.phi * *x;
-    *p = s.phi * *p * s.phi.transpose() + s.qd;
+    *x = *s.phi() * *x;
+    *p = *s.phi() * *p * s.phi().transpose() + s.qd();
 }
 /// The products, the finiteness check, and the commit.
 #[inline(never)]
 fn checked(x: &mut SVector<f64, 5>, p: &mut SMatrix<f64, 5, 5>, s: &DiscreteStep<f64, 5>) -> bool {
-    let xn = s.phi * *x;
-    let pn = s.phi * *p * s.phi.transpose() + s.qd;
+    let xn = *s.phi() * *x;
+    let pn = *s.phi() * *p * s.phi().transpose() + s.qd();
     if !(all_finite(&xn) && all_finite(&pn)) {
         return false;
     }

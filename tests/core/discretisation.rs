@@ -19,8 +19,8 @@ fn van_loan_matches_constant_velocity_closed_form() {
         let (phi, qd) = cv.closed_form(dt);
         // Van Loan reports its own rounding estimate; the closed form is exact, so the observed
         // difference must be within a small multiple of that estimate.
-        let e_phi = (d.step.phi - phi).norm() / phi.norm();
-        let e_qd = (d.step.qd - qd).norm() / qd.norm();
+        let e_phi = (d.step.phi() - phi).norm() / phi.norm();
+        let e_qd = (d.step.qd() - qd).norm() / qd.norm();
         assert!(
             e_phi <= 4.0 * d.error.phi,
             "dt {dt}: {e_phi:e} vs estimate {:e}",
@@ -40,13 +40,13 @@ fn van_loan_matches_brown_hwang_published_values() {
         .discretise_model(&BrownHwang::model::<f64>(), &(), BrownHwang::DT)
         .unwrap();
     // Published to 10 decimals: half a unit of the 10th decimal.
-    assert!((d.step.qd - BrownHwang::published_qd()).abs().max() <= 0.5e-10);
-    assert!((d.step.phi - BrownHwang::phi()).abs().max() <= 8.0 * EPS);
+    assert!((d.step.qd() - BrownHwang::published_qd()).abs().max() <= 0.5e-10);
+    assert!((d.step.phi() - BrownHwang::phi()).abs().max() <= 8.0 * EPS);
     // In f32 the same model is right to f32 rounding (ε_f32 ≈ 1.2e-7 times ||Q_d|| ≈ 0.4).
     let d32 = VanLoan
         .discretise_model(&BrownHwang::model::<f32>(), &(), 0.1f32)
         .unwrap();
-    let q32 = d32.step.qd.map(f64::from);
+    let q32 = d32.step.qd().map(f64::from);
     assert!((q32 - BrownHwang::published_qd()).abs().max() <= 64.0 * f32::EPSILON as f64 * 0.4);
 }
 
@@ -56,7 +56,7 @@ fn discretiser_error_estimates_track_the_true_error() {
     let m = BrownHwang::model::<f64>();
     let exact = BrownHwang::exact_qd();
     let vl = VanLoan.discretise_model(&m, &(), BrownHwang::DT).unwrap();
-    let e = (vl.step.qd - exact).norm() / exact.norm();
+    let e = (vl.step.qd() - exact).norm() / exact.norm();
     assert!(
         e <= vl.error.qd,
         "Van Loan: {e:e} > estimate {:e}",
@@ -67,7 +67,7 @@ fn discretiser_error_estimates_track_the_true_error() {
             .unwrap()
             .discretise_model(&m, &(), BrownHwang::DT)
             .unwrap();
-        let e = (d.step.qd - exact).norm() / exact.norm();
+        let e = (d.step.qd() - exact).norm() / exact.norm();
         // The estimate is the first omitted term times the geometric tail bound; for
         // ||FΔt|| = 0.1 the omitted terms fall by >= 10x each, so the truth lies within
         // [estimate/2, estimate] (measured: within 3%).
@@ -83,7 +83,7 @@ fn discretiser_error_estimates_track_the_true_error() {
                 d.error.qd
             );
         }
-        let ep = (d.step.phi - BrownHwang::phi()).norm() / BrownHwang::phi().norm();
+        let ep = (d.step.phi() - BrownHwang::phi()).norm() / BrownHwang::phi().norm();
         assert!(
             ep <= d.error.phi.max(4.0 * EPS),
             "Φ order {order}: {ep:e} vs {:e}",
@@ -119,7 +119,7 @@ fn quadrature_qd<const N: usize>(
         if s == 0.0 {
             SMatrix::<f64, N, N>::identity()
         } else {
-            VanLoan.discretise(f, &g, &zero, s).unwrap().step.phi
+            *VanLoan.discretise(f, &g, &zero, s).unwrap().step.phi()
         }
     };
     let h = dt / n as f64;
@@ -148,14 +148,14 @@ proptest! {
         let d1 = VanLoan.discretise(&f, &g, &qc, t1).unwrap();
         let d2 = VanLoan.discretise(&f, &g, &qc, t2).unwrap();
         let d12 = VanLoan.discretise(&f, &g, &qc, t1 + t2).unwrap();
-        let phi = d2.step.phi * d1.step.phi;
-        let qd = d2.step.phi * d1.step.qd * d2.step.phi.transpose() + d2.step.qd;
+        let phi = d2.step.phi() * d1.step.phi();
+        let qd = d2.step.phi() * d1.step.qd() * d2.step.phi().transpose() + d2.step.qd();
         // Each side carries the discretiser's own estimated error, amplified by at most
         // ||Φ||² through the products (||Φ|| <= e^{||F|| t} <= e^{6}).
-        let amp = d12.step.phi.norm().max(1.0).powi(2);
+        let amp = d12.step.phi().norm().max(1.0).powi(2);
         let tol = 4.0 * amp * (d1.error.phi + d2.error.phi + d12.error.phi);
-        prop_assert!((phi - d12.step.phi).norm() / d12.step.phi.norm() <= tol);
-        prop_assert!((qd - d12.step.qd).norm() / d12.step.qd.norm() <= tol);
+        prop_assert!((phi - d12.step.phi()).norm() / d12.step.phi().norm() <= tol);
+        prop_assert!((qd - d12.step.qd()).norm() / d12.step.qd().norm() <= tol);
     }
 
     /// Van Loan's Q_d equals a fine Simpson quadrature of its defining integral.
@@ -168,7 +168,7 @@ proptest! {
         // Simpson error: |E| <= h⁴ Δt / 180 · max||f⁗||, h = Δt/n, f(s) = Φ(s) S Φ(s)^T.
         // With ||F||_2 <= ||F||_F <= 2: ||f⁗|| <= (2||F||)⁴ ||S|| e^{2||F||Δt} <= 256 ||S|| e^{4Δt},
         // and ||Q_d|| >= λ_min(S) Δt e^{-4Δt}; so rel <= h⁴/180 · 256 κ(S) e^{8Δt}, plus rounding.
-        let rel = (d.step.qd - quad).norm() / d.step.qd.norm();
+        let rel = (d.step.qd() - quad).norm() / d.step.qd().norm();
         let kappa = q.norm() / nalgebra::SymmetricEigen::new(q).eigenvalues.min();
         let bound = (dt / 64.0).powi(4) / 180.0 * 256.0 * (8.0 * dt).exp() * kappa + 1e-12;
         prop_assert!(rel <= bound, "rel {rel:e} bound {bound:e}");

@@ -136,7 +136,7 @@ proptest! {
             prop_assert!(f.update(&sensor(&h, f64::INFINITY), &(), &SVector::<f64, 1>::new(z), None).is_err());
             let neg = f.update(&sensor(&h, -1e6), &(), &SVector::<f64, 1>::new(z), None);
             prop_assert!(neg.is_err(), "{:?} accepted R < 0", f.form());
-            let bad_step = DiscreteStep { phi: SMatrix::<f64, N, N>::identity() * f64::MAX, qd: SMatrix::zeros() };
+            let bad_step = DiscreteStep::new(SMatrix::<f64, N, N>::identity() * f64::MAX, SMatrix::zeros()).unwrap();
             prop_assert!(f.predict(&bad_step).is_err());
             prop_assert!(f.reset(&[N]).is_err());
             prop_assert_eq!(&before, &format!("{f:?}"));

@@ -88,7 +88,7 @@ fn loop_error_model_eq6_matches_the_nonlinear_loop() {
             q_baro: 0.0,
             q_accel: 0.0,
         };
-        let phi = VanLoan.discretise_model(&m, &(), bdt).unwrap().step.phi;
+        let phi = *VanLoan.discretise_model(&m, &(), bdt).unwrap().step.phi();
         let mut x = SVector::<f64, 3>::from(x0);
         let mut model = Vec::new();
         for _ in 0..sim.len() {
@@ -119,7 +119,7 @@ fn proposed_model_eq7_matches_the_nonlinear_loop() {
         let mut model = Vec::new();
         for h in &heights {
             model.push([x[0], x[1], x[2]]);
-            x = affine.at(*h).phi * x;
+            x = affine.at(*h).unwrap().phi() * x;
         }
         assert_tracks(&model, &sim, 4.0 * g.k1 * bdt / 2.0, bdt);
     }
@@ -141,7 +141,11 @@ fn conventional_model_eq3_eq4_match_the_free_inertial_channel() {
         v: truth.v[0] + dv0,
     };
     let model = ConventionalModel::new(&Barometer::paper(), &Accelerometer::paper());
-    let phi = VanLoan.discretise_model(&model, &(), DT).unwrap().step.phi;
+    let phi = *VanLoan
+        .discretise_model(&model, &(), DT)
+        .unwrap()
+        .step
+        .phi();
     let (b, s) = (3.0, 4e-3);
     let mut x = Vector4::new(dh0, dv0, b, s);
     let (mut worst_h, mut worst_v, mut max_h, mut max_v) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);

@@ -53,8 +53,8 @@ pub trait Discretiser<T: Scalar> {
     /// Discretises `(F, G, Q_c)` over `dt`.
     ///
     /// Errors: [`CoreError::NonPositiveStep`] for `dt <= 0` or non-finite `dt`,
-    /// [`CoreError::NonFinite`] for non-finite `F`/`G`/`Q_c`, and a non-PSD `Q_c`
-    /// ([`CoreError::NotPositiveSemiDefinite`], [`CoreError::NotSymmetric`]).
+    /// [`CoreError::NonFinite`] for non-finite `F`/`G`/`Q_c` or a `Φ`/`Q_d` that overflowed, and
+    /// a non-PSD `Q_c` ([`CoreError::NotPositiveSemiDefinite`], [`CoreError::NotSymmetric`]).
     fn discretise<const N: usize, const W: usize>(
         &self,
         f: &SMatrix<T, N, N>,
@@ -142,7 +142,7 @@ impl<T: Scalar> Discretiser<T> for VanLoan {
         let mnorm = m.norm();
         let est = eps::<T>() * c::<T>((2 * N) as f64) * (T::one() + mnorm);
         Ok(Discretised {
-            step: DiscreteStep { phi, qd },
+            step: DiscreteStep::new(phi, qd)?,
             error: ErrorEstimate { phi: est, qd: est },
         })
     }
@@ -215,7 +215,7 @@ impl<T: Scalar> Discretiser<T> for Taylor {
             }
         };
         Ok(Discretised {
-            step: DiscreteStep { phi, qd },
+            step: DiscreteStep::new(phi, qd)?,
             error: ErrorEstimate {
                 phi: rel(next_phi.norm(), phi.norm()),
                 qd: rel(next_qd.norm(), qd.norm()),
@@ -255,9 +255,9 @@ mod tests {
         let d = VanLoan.discretise(&f, &g, &q, 0.1).unwrap();
         let expect = Matrix2::new(0.0013306692, 0.0199334222, 0.0199334222, 0.3986693308);
         // The published values carry 10 decimals: agreement to half a unit in the last place.
-        assert!((d.step.qd - expect).abs().max() < 5e-11);
+        assert!((d.step.qd() - expect).abs().max() < 5e-11);
         let phi = Matrix2::new(0.1f64.cos(), 0.1f64.sin(), -(0.1f64.sin()), 0.1f64.cos());
-        assert!((d.step.phi - phi).abs().max() < 8.0 * f64::EPSILON);
+        assert!((d.step.phi() - phi).abs().max() < 8.0 * f64::EPSILON);
     }
 
     #[test]
@@ -297,7 +297,7 @@ mod tests {
                 .unwrap()
                 .discretise(&f, &g, &q, 0.2)
                 .unwrap();
-            let true_phi = (d.step.phi - exact.step.phi).norm() / exact.step.phi.norm();
+            let true_phi = (d.step.phi() - exact.step.phi()).norm() / exact.step.phi().norm();
             // The first omitted term dominates the remainder: the estimate is within a factor
             // of a few of the truth (not a bound on the exact value, an order of magnitude).
             assert!(true_phi <= 3.0 * d.error.phi + 1e-15, "order {order}");

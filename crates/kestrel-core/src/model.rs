@@ -21,6 +21,7 @@
 //! defaults to `H x̂` and the residual to `z - ẑ`, and a nonlinear sensor overrides either.
 
 use nalgebra::{SMatrix, SVector};
+use num_traits::Float;
 
 use crate::error::CoreError;
 use crate::scalar::Scalar;
@@ -108,12 +109,18 @@ pub trait MeasurementModel<T: Scalar, const N: usize, const M: usize> {
 }
 
 /// A discrete-time linear step `x_{k+1} = Φ x_k + w_k`, `E[w_k w_k^T] = Q_d`.
+///
+/// Built only through [`DiscreteStep::new`], which checks both matrices finite and records two
+/// magnitudes the covariance form's a-priori overflow bound needs on every predict:
+/// `||Φ||_∞ = max_i Σ_j |Φ_ij|` and `max_ij |Q_d,ij|`. Storing them here computes them once
+/// per step instead of once per predict (a step is usually built once and used for many
+/// predicts); the fields are private so that they cannot disagree with the matrices.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DiscreteStep<T: Scalar, const N: usize> {
-    /// State transition matrix `Φ`.
-    pub phi: SMatrix<T, N, N>,
-    /// Discrete process noise covariance `Q_d` (symmetric PSD).
-    pub qd: SMatrix<T, N, N>,
+    phi: SMatrix<T, N, N>,
+    qd: SMatrix<T, N, N>,
+    phi_norm: T,
+    qd_max: T,
 }
 
 impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
@@ -126,7 +133,49 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
         if !qd.iter().all(|v| v.is_finite()) {
             return Err(CoreError::NonFinite { what: "Q_d" });
         }
-        Ok(Self { phi, qd })
+        let phi_norm = phi
+            .row_iter()
+            .map(|row| row.iter().fold(T::zero(), |acc, v| acc + Float::abs(*v)))
+            .fold(T::zero(), Float::max);
+        let qd_max = qd
+            .iter()
+            .fold(T::zero(), |acc, v| Float::max(acc, Float::abs(*v)));
+        Ok(Self {
+            phi,
+            qd,
+            phi_norm,
+            qd_max,
+        })
+    }
+
+    /// The state transition matrix `Φ`.
+    #[inline(always)]
+    pub fn phi(&self) -> &SMatrix<T, N, N> {
+        &self.phi
+    }
+
+    /// The discrete process noise covariance `Q_d` (symmetric PSD).
+    #[inline(always)]
+    pub fn qd(&self) -> &SMatrix<T, N, N> {
+        &self.qd
+    }
+
+    /// `||Φ||_∞ = max_i Σ_j |Φ_ij|`, as computed (it may overflow to `+∞` for a finite `Φ`
+    /// with huge entries; the covariance form then checks its result in full).
+    #[inline(always)]
+    pub fn phi_norm(&self) -> T {
+        self.phi_norm
+    }
+
+    /// `max_ij |Q_d,ij|`.
+    #[inline(always)]
+    pub fn qd_max(&self) -> T {
+        self.qd_max
+    }
+
+    /// The two matrices `(Φ, Q_d)`.
+    pub fn into_parts(self) -> (SMatrix<T, N, N>, SMatrix<T, N, N>) {
+        (self.phi, self.qd)
     }
 }
 

@@ -143,8 +143,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
 
     #[inline(always)]
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
-        let x = step.phi * self.x;
-        let p = step.phi * self.p * step.phi.transpose() + step.qd;
+        let x = *step.phi() * self.x;
+        let p = *step.phi() * self.p * step.phi().transpose() + step.qd();
         if !(all_finite(&x) && all_finite(&p)) {
             return Err(FilterError::NonFinite {
                 what: "predicted state or covariance",

@@ -79,32 +79,32 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
     }
 
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
-        let x = step.phi * self.x;
-        let diagonal_q = is_diagonal(&step.qd);
+        let x = *step.phi() * self.x;
+        let diagonal_q = is_diagonal(step.qd());
         let lq = if diagonal_q {
             if let Some(i) = (0..N).find(|&i| {
-                step.qd[(i, i)]
+                step.qd()[(i, i)]
                     .partial_cmp(&T::zero())
                     .is_none_or(|o| o == std::cmp::Ordering::Less)
             }) {
                 return Err(FilterError::Core(
                     kestrel_core::CoreError::NotPositiveSemiDefinite {
                         what: "Q_d",
-                        min_eigenvalue: kestrel_core::scalar::to_f64(step.qd[(i, i)]),
+                        min_eigenvalue: kestrel_core::scalar::to_f64(step.qd()[(i, i)]),
                     },
                 ));
             }
             SMatrix::<T, N, N>::from_fn(|i, j| {
                 if i == j {
-                    Float::sqrt(step.qd[(i, i)])
+                    Float::sqrt(step.qd()[(i, i)])
                 } else {
                     T::zero()
                 }
             })
         } else {
-            psd_sqrt(&step.qd)?
+            psd_sqrt(step.qd())?
         };
-        let s = householder_lower(step.phi * self.s, lq);
+        let s = householder_lower(*step.phi() * self.s, lq);
         if !(all_finite(&x) && all_finite(&s)) {
             return Err(FilterError::NonFinite {
                 what: "predicted state or S",

@@ -166,13 +166,13 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
     /// about 5 ns of a 130 ns UD step on the 5-state bench.
     #[inline(always)]
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
-        let (uq, dq) = if is_diagonal(&step.qd) {
+        let (uq, dq) = if is_diagonal(step.qd()) {
             (
                 SMatrix::<T, N, N>::identity(),
-                SVector::<T, N>::from_fn(|i, _| step.qd[(i, i)]),
+                SVector::<T, N>::from_fn(|i, _| step.qd()[(i, i)]),
             )
         } else {
-            let f = udu(&step.qd)?;
+            let f = udu(step.qd())?;
             (f.u, f.d)
         };
         check_d(&dq).map_err(|_| {
@@ -186,8 +186,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
         })?;
         // One sweep for both cases (`U_q` and `I` are both upper triangular); a second inlined
         // sweep specialised to `U_q = I` made the first one slower.
-        let Udu { u, d } = mwgs_upper(phi_times_unit_upper(&step.phi, &self.u), &self.d, uq, &dq);
-        let x = step.phi * self.x;
+        let Udu { u, d } = mwgs_upper(phi_times_unit_upper(step.phi(), &self.u), &self.d, uq, &dq);
+        let x = *step.phi() * self.x;
         if !(all_finite(&x) && all_finite(&u)) {
             return Err(FilterError::NonFinite {
                 what: "predicted state or U",

@@ -74,9 +74,9 @@ impl ProposedModel {
         let d0 = VanLoan.discretise_model(self, &T::zero(), dt)?;
         let d1 = VanLoan.discretise_model(self, &T::one(), dt)?;
         Ok(AffineStep {
-            phi0: d0.step.phi,
-            phi1: d1.step.phi - d0.step.phi,
-            qd: d0.step.qd,
+            phi0: *d0.step.phi(),
+            phi1: d1.step.phi() - d0.step.phi(),
+            qd: *d0.step.qd(),
         })
     }
 }
@@ -93,13 +93,10 @@ pub struct AffineStep<T: Scalar> {
 }
 
 impl<T: Scalar> AffineStep<T> {
-    /// The step at height `h`.
+    /// The step at height `h`; errors if `Φ0 + h Φ1` is not finite (a non-finite or huge `h`).
     #[inline]
-    pub fn at(&self, h: T) -> DiscreteStep<T, 5> {
-        DiscreteStep {
-            phi: self.phi0 + self.phi1 * h,
-            qd: self.qd,
-        }
+    pub fn at(&self, h: T) -> Result<DiscreteStep<T, 5>, CoreError> {
+        DiscreteStep::new(self.phi0 + self.phi1 * h, self.qd)
     }
 }
 
@@ -191,18 +188,20 @@ mod tests {
         let a = m.affine_step::<f64>(0.1).unwrap();
         for h in [0.0, 1000.0, 2980.0, -400.0, 12_345.6] {
             let exact = VanLoan.discretise_model(&m, &h, 0.1).unwrap();
-            let s = a.at(h);
+            let s = a.at(h).unwrap();
             // Both sides are Van Loan results; the affine form adds the rounding of Φ(1) - Φ(0)
             // scaled by h: |h| ε ||Φ1|| plus each side's own estimate.
             let tol = 4.0
-                * (exact.error.phi * exact.step.phi.norm()
+                * (exact.error.phi * exact.step.phi().norm()
                     + (1.0 + h.abs()) * f64::EPSILON * (a.phi1.norm() + 1.0));
             assert!(
-                (s.phi - exact.step.phi).norm() <= tol,
+                (s.phi() - exact.step.phi()).norm() <= tol,
                 "h {h}: {:e} > {tol:e}",
-                (s.phi - exact.step.phi).norm()
+                (s.phi() - exact.step.phi()).norm()
             );
-            assert!((s.qd - exact.step.qd).norm() <= 4.0 * exact.error.qd * exact.step.qd.norm());
+            assert!(
+                (s.qd() - exact.step.qd()).norm() <= 4.0 * exact.error.qd * exact.step.qd().norm()
+            );
         }
     }
 }

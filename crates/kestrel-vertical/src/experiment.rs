@@ -411,7 +411,10 @@ impl VerticalExperiment {
                     lp.step(s.f[i], dt);
                 }
                 if filtered {
-                    kf.predict(&self.prop_step.at(h_lin))
+                    self.prop_step
+                        .at(h_lin)
+                        .map_err(FilterError::from)
+                        .and_then(|step| kf.predict(&step))
                         .map_err(RunError::at(variant, t))?;
                 }
                 b_c *= decay;

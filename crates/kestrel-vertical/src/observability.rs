@@ -206,14 +206,14 @@ pub fn along(
     let (rb, rg) = (sc.baro.noise_sigma.powi(2), sc.gps.noise_sigma.powi(2));
     let conv = ConventionalModel::new(&sc.baro, &sc.accel);
     let conv_phi = to_faer(
-        &VanLoan
+        VanLoan
             .discretise_model(&conv, &(), bdt)
             .map_err(|_| AnalysisError::InvalidParameter {
                 name: "model",
                 reason: "discretisation failed",
             })?
             .step
-            .phi,
+            .phi(),
     );
     let prop = ProposedModel::new(r.gains, &sc.baro, &sc.accel, bdt);
     let affine = prop
@@ -236,7 +236,15 @@ pub fn along(
             let h = truth.h[j * r.ins_per_baro];
             let gps = j % r.baro_per_gps == 0;
             let phi = match config {
-                Config::ProposedGps => to_faer(&affine.at(h).phi),
+                Config::ProposedGps => to_faer(
+                    affine
+                        .at(h)
+                        .map_err(|_| AnalysisError::InvalidParameter {
+                            name: "trajectory",
+                            reason: "Phi(h) is not finite at a height of the trajectory",
+                        })?
+                        .phi(),
+                ),
                 _ => conv_phi.clone(),
             };
             let mut rows = h_rows(config, h, gps);
