@@ -12,6 +12,10 @@
 //!   giving a lower-triangular `S` with `S S^T = A A^T + B B^T`: the array time update of the
 //!   square-root covariance filter. Golub & Van Loan, *Matrix Computations*, §5.1; Verhaegen &
 //!   Van Dooren (1986), IEEE TAC 31(10).
+//! - [`congruence`]: the covariance time update `Φ P Φ^T + Q`, computed as one triangle and
+//!   mirrored (an exactly symmetric result for less work than the full product).
+//! - finiteness and magnitude: [`all_finite`], [`abs_sum`] (a NaN-propagating bound on the
+//!   largest entry, for the a-priori overflow bounds of the covariance form).
 //! - symmetric helpers: asymmetry, minimum eigenvalue, PSD check, reciprocal condition.
 
 use nalgebra::{SMatrix, SVector};
@@ -37,6 +41,31 @@ pub fn all_finite<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C
         sum_lanes::<T, 8>(s)
     };
     sum.is_finite() || s.iter().all(|v| v.is_finite())
+}
+
+/// `Σ |m_ij|`, the sum of the entries' magnitudes: an upper bound on the largest `|m_ij|`
+/// (and on `||m||_∞`, `||m||_1`), computed in two interleaved partial sums.
+///
+/// Not finite exactly when an entry is not finite or the sum overflows: a NaN or ±∞ entry
+/// makes every sum it enters NaN or +∞, as in [`all_finite`]. Rounding: the computed sum is
+/// at least `(1 - γ_n)` times the exact one, `n = R C`, `γ_n = n ε / (1 - n ε)` (Higham,
+/// *Accuracy and Stability of Numerical Algorithms*, §4.2); the callers' safety factors cover
+/// it (`kestrel_filter`'s `bound` module).
+#[inline(always)]
+pub fn abs_sum<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> T {
+    let s = m.as_slice();
+    // `-0` is the additive identity (`-0 + a = a` for every `a`, where `+0 + -0 = +0`), so the
+    // first add folds away.
+    let mut acc = [-T::zero(); 2];
+    let mut chunks = s.chunks_exact(2);
+    for chunk in &mut chunks {
+        acc[0] += Float::abs(chunk[0]);
+        acc[1] += Float::abs(chunk[1]);
+    }
+    for v in chunks.remainder() {
+        acc[0] += Float::abs(*v);
+    }
+    acc[0] + acc[1]
 }
 
 /// `Σ s_i` in `L` interleaved partial sums (partial sum `k` takes the entries at positions
@@ -309,6 +338,65 @@ macro_rules! sweep {
             $body;
         }
     )*};
+}
+
+/// The covariance time update `Φ P Φ^T + Q` (a congruence transform of `P`, plus `Q`), with
+/// the upper triangle computed and the lower one mirrored from it.
+///
+/// `T = Φ P` is the full product (nalgebra's); then column `j` of the result, rows `0..=j`,
+/// is `Q_{0..=j, j} + T_{0..=j, :} Φ_{j, :}^T`, and `out_ij = out_ji` below the diagonal. The
+/// second product costs `N (N + 1) / 2` inner products instead of `N²`, and the result is
+/// symmetric exactly, whatever asymmetry rounding has left in `P` (which enters through
+/// `T`). Each upper entry is the full product's entry computed the same way, in the same order
+/// (the tests compare them bit for bit).
+///
+/// For `N <= UNROLL_MAX` (16) each column is a fixed-size matrix-vector product whose row
+/// count is a constant (`j + 1`, written out per column), so it is vectorised like the full
+/// product; above, a loop over the columns. On the 5-state bench the conventional step went
+/// from 57.0 to 50.1 ns with this and the a-priori bounds together (`docs/performance.md`,
+/// session 6).
+#[inline(always)]
+pub fn congruence<T: Scalar, const N: usize>(
+    phi: &SMatrix<T, N, N>,
+    p: &SMatrix<T, N, N>,
+    q: &SMatrix<T, N, N>,
+) -> SMatrix<T, N, N> {
+    let t = *phi * *p;
+    let mut out = *q;
+    macro_rules! upper_columns {
+        ($($j:literal)*) => {$(
+            if $j < N {
+                let v = t.fixed_view::<{ $j + 1 }, N>(0, 0) * phi.row($j).transpose();
+                let mut col = out.fixed_view_mut::<{ $j + 1 }, 1>(0, $j);
+                col += v;
+            }
+        )*};
+    }
+    const {
+        assert!(
+            UNROLL_MAX == 16,
+            "one written-out column per index up to UNROLL_MAX"
+        )
+    };
+    if N <= UNROLL_MAX {
+        upper_columns!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+    } else {
+        for j in 0..N {
+            for i in 0..=j {
+                let mut acc = t[(i, 0)] * phi[(j, 0)];
+                for k in 1..N {
+                    acc += t[(i, k)] * phi[(j, k)];
+                }
+                out[(i, j)] += acc;
+            }
+        }
+    }
+    for j in 0..N {
+        for i in j + 1..N {
+            out[(i, j)] = out[(j, i)];
+        }
+    }
+    out
 }
 
 /// Modified weighted Gram-Schmidt (Thornton 1976): given `W = [A B]` (`N x 2N`, as two blocks)
@@ -674,6 +762,57 @@ mod tests {
                 &what,
             );
         }
+    }
+
+    /// Each upper entry of [`congruence`] is the full product's entry, bit for bit, and the
+    /// lower triangle is its mirror: for the written-out columns (`N <= 16`) and the loop
+    /// (`N = 17`), with an asymmetric `P` (whose asymmetry both must treat alike).
+    fn congruence_is_the_full_products_upper_triangle<const N: usize>() {
+        let phi = random_matrix::<N>(400 + N as u64);
+        let p = random_matrix::<N>(500 + N as u64);
+        let q = random_matrix::<N>(600 + N as u64);
+        let got = congruence(&phi, &p, &q);
+        let full = phi * p * phi.transpose() + q;
+        let upper = |m: &SMatrix<f64, N, N>| -> Vec<f64> {
+            (0..N)
+                .flat_map(|j| (0..=j).map(move |i| (i, j)))
+                .map(|ij| m[ij])
+                .collect()
+        };
+        let what = format!("N = {N}");
+        assert_same_bits(&upper(&got), &upper(&full), &what);
+        assert_same_bits(got.iter(), got.transpose().iter(), &what);
+    }
+
+    #[test]
+    fn congruence_matches_the_full_product() {
+        congruence_is_the_full_products_upper_triangle::<1>();
+        congruence_is_the_full_products_upper_triangle::<2>();
+        congruence_is_the_full_products_upper_triangle::<5>();
+        congruence_is_the_full_products_upper_triangle::<8>();
+        congruence_is_the_full_products_upper_triangle::<16>();
+        congruence_is_the_full_products_upper_triangle::<17>();
+    }
+
+    /// [`abs_sum`] against its definition (exact here: small integers), and NaN, ±∞ and
+    /// overflow make it non-finite, wherever they sit (the pairs and the odd remainder).
+    #[test]
+    fn abs_sum_bounds_and_propagates() {
+        let m = SMatrix::<f64, 3, 3>::from_fn(|i, j| (i as f64 - 1.0) * (j as f64 + 1.0));
+        assert_eq!(
+            abs_sum(&m).to_bits(),
+            m.iter().map(|v| v.abs()).sum::<f64>().to_bits()
+        );
+        for k in 0..9 {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut b = m;
+                b[k] = bad;
+                assert!(!abs_sum(&b).is_finite(), "entry {k} = {bad}");
+            }
+        }
+        let big = SMatrix::<f64, 1, 3>::repeat(f64::MAX);
+        assert_eq!(abs_sum(&big).to_bits(), f64::INFINITY.to_bits());
+        assert_eq!(abs_sum(&SMatrix::<f64, 2, 2>::repeat(-0.0)).to_bits(), 0);
     }
 
     #[test]
