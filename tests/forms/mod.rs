@@ -3,4 +3,5 @@
 mod bad_input;
 mod conformance;
 mod grewal_andrews;
+mod overflow;
 mod properties;

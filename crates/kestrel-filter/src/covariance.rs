@@ -15,11 +15,21 @@
 //!
 //! Both support the batch update and the sequential (scalar-by-scalar) update.
 //! At the optimal gain the two are algebraically equal.
+//!
+//! The time update computes the upper triangle of `Φ P Φ^T` and mirrors it
+//! ([`congruence`](kestrel_core::linalg::congruence)), so `P⁻` is exactly symmetric; only the
+//! measurement update can leave rounding-level asymmetry in the stored `P`.
+//!
+//! Every result is proved or checked finite before it is stored, and a step that fails leaves
+//! the filter unchanged. The proof is an a-priori bound on the entries' magnitudes, carried
+//! from step to step in a few flops (the `bound` module); the `O(N²)` check of the result runs
+//! only when the bound does not prove it finite.
 
-use kestrel_core::linalg::all_finite;
+use kestrel_core::linalg::congruence;
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
 
+use crate::bound::Bounds;
 use crate::error::FilterError;
 use crate::innovation::{Gate, UpdateOutcome};
 use crate::traits::{
@@ -37,13 +47,27 @@ pub enum CovarianceUpdate {
 }
 
 /// A Kalman filter storing the full covariance matrix.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Two filters compare equal when their state, covariance, update formula, mode and last
+/// `rcond(S)` are equal (the internal magnitude bounds are not compared).
+#[derive(Debug, Clone)]
 pub struct CovarianceFilter<T: Scalar, const N: usize> {
     x: SVector<T, N>,
     p: SMatrix<T, N, N>,
     update: CovarianceUpdate,
     mode: UpdateMode,
     last_rcond: Option<T>,
+    bounds: Bounds<T>,
+}
+
+impl<T: Scalar, const N: usize> PartialEq for CovarianceFilter<T, N> {
+    fn eq(&self, other: &Self) -> bool {
+        self.x == other.x
+            && self.p == other.p
+            && self.update == other.update
+            && self.mode == other.mode
+            && self.last_rcond == other.last_rcond
+    }
 }
 
 impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
@@ -61,6 +85,7 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
             update,
             mode,
             last_rcond: None,
+            bounds: Bounds::measure(&x, &p).unwrap_or_else(Bounds::unknown),
         })
     }
 
@@ -80,6 +105,21 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
         self
     }
 
+    /// The predict when the bounds do not prove its result finite: on copies, checked.
+    #[cold]
+    #[inline(never)]
+    fn predict_checked(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
+        let x = *step.phi() * self.x;
+        let p = congruence(step.phi(), &self.p, step.qd());
+        let bounds = Bounds::measure(&x, &p).ok_or(FilterError::NonFinite {
+            what: "predicted state or covariance",
+        })?;
+        self.x = x;
+        self.p = p;
+        self.bounds = bounds;
+        Ok(())
+    }
+
     /// The stored covariance, by reference.
     pub fn p(&self) -> &SMatrix<T, N, N> {
         &self.p
@@ -97,7 +137,7 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
 /// 5-state bench (66 → 60 ns when inlined; presumably because every `xmm` register is
 /// caller-saved, so the loop keeps fewer values in registers around the call).
 #[inline(always)]
-fn joseph<T: Scalar, const N: usize, const M: usize>(
+pub(crate) fn joseph<T: Scalar, const N: usize, const M: usize>(
     p: &SMatrix<T, N, N>,
     h: &SMatrix<T, M, N>,
     k: &SMatrix<T, N, M>,
@@ -143,15 +183,22 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
 
     #[inline(always)]
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
-        let x = *step.phi() * self.x;
-        let p = *step.phi() * self.p * step.phi().transpose() + step.qd();
-        if !(all_finite(&x) && all_finite(&p)) {
-            return Err(FilterError::NonFinite {
-                what: "predicted state or covariance",
-            });
+        // The new bounds depend only on the stored ones and the step, so they are known before
+        // the products: a step they prove finite writes its results straight into the filter,
+        // as the hand-written loop does, without holding `P⁻` in registers and on the stack
+        // for a check (`docs/performance.md`, session 6). The rest run out of line, checked.
+        let bounds = self.bounds.predict(step);
+        if !bounds.proven() {
+            return self.predict_checked(step);
         }
-        self.x = x;
-        self.p = p;
+        self.x = *step.phi() * self.x;
+        self.p = congruence(step.phi(), &self.p, step.qd());
+        self.bounds = bounds;
+        debug_assert!(
+            self.bounds.hold(&self.x, &self.p),
+            "predict: {:?}",
+            self.bounds
+        );
         Ok(())
     }
 
@@ -170,7 +217,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
         let pht = self.p * h.transpose();
         // The updated copies are built as new values (never `let mut p = self.p`, whose copy
         // the optimiser may turn into a `memcpy` call).
-        let (x, p, inn) = match self.mode {
+        let (x, p, inn, bounds) = match self.mode {
             UpdateMode::Batch => {
                 let (inn, accepted) = batch_analysis(residual, &h, &r, &pht, gate)?;
                 if !accepted {
@@ -181,11 +228,17 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
                     return Ok(UpdateOutcome::Rejected(inn));
                 }
                 let x = self.x + inn.gain * inn.residual;
-                let p = match self.update {
-                    CovarianceUpdate::Conventional => self.p - inn.gain * pht.transpose(),
-                    CovarianceUpdate::Joseph => joseph(&self.p, &h, &inn.gain, &r),
+                let (p, bounds) = match self.update {
+                    CovarianceUpdate::Conventional => (
+                        self.p - inn.gain * pht.transpose(),
+                        self.bounds.conventional(&inn.gain, &pht, &inn.residual),
+                    ),
+                    CovarianceUpdate::Joseph => (
+                        joseph(&self.p, &h, &inn.gain, &r),
+                        self.bounds.joseph(&inn.gain, &h, &r, &inn.residual),
+                    ),
                 };
-                (x, p, inn)
+                (x, p, inn, bounds)
             }
             UpdateMode::Sequential => {
                 let update = self.update;
@@ -197,10 +250,10 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
                 if !passes(gate, inn.nis) {
                     return Ok(UpdateOutcome::Rejected(inn));
                 }
-                (x, p, inn)
+                (x, p, inn, Bounds::unknown())
             }
         };
-        if !(all_finite(&x) && all_finite(&p)) {
+        let Some(bounds) = bounds.or_measure(&x, &p) else {
             // The deferred input checks first (see `batch_analysis`).
             return Err(inputs_or(
                 &inn.residual,
@@ -210,9 +263,15 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
                     what: "updated state or covariance",
                 },
             ));
-        }
+        };
         self.x = x;
         self.p = p;
+        self.bounds = bounds;
+        debug_assert!(
+            self.bounds.hold(&self.x, &self.p),
+            "update: {:?}",
+            self.bounds
+        );
         self.last_rcond = Some(inn.rcond);
         Ok(UpdateOutcome::Accepted(inn))
     }

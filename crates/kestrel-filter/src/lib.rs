@@ -35,6 +35,7 @@
 //! ```
 
 mod any;
+mod bound;
 mod covariance;
 mod error;
 mod innovation;
