@@ -184,7 +184,6 @@ impl<T: Scalar> Bounds<T> {
     /// Whether `x` and `P` are finite and within these bounds. Debug builds assert it after
     /// every step the filter commits, so every test that runs a covariance filter also tests
     /// the bounds' derivation.
-    #[cfg(debug_assertions)]
     pub(crate) fn hold<const N: usize>(&self, x: &SVector<T, N>, p: &SMatrix<T, N, N>) -> bool {
         let within = |v: &T, b: T| v.is_finite() && Float::abs(*v) <= b;
         x.iter().all(|v| within(v, self.x)) && p.iter().all(|v| within(v, self.p))
