@@ -21,9 +21,9 @@
 //! defaults to `H x̂` and the residual to `z - ẑ`, and a nonlinear sensor overrides either.
 
 use nalgebra::{SMatrix, SVector};
-use num_traits::Float;
 
 use crate::error::CoreError;
+use crate::linalg::{abs_sum, all_finite};
 use crate::scalar::Scalar;
 
 /// Spectral density of the continuous white noise `w`: diagonal where the physics allows.
@@ -112,39 +112,47 @@ pub trait MeasurementModel<T: Scalar, const N: usize, const M: usize> {
 ///
 /// Built only through [`DiscreteStep::new`], which checks both matrices finite and records two
 /// magnitudes the covariance form's a-priori overflow bound needs on every predict:
-/// `||Φ||_∞ = max_i Σ_j |Φ_ij|` and `max_ij |Q_d,ij|`. Storing them here computes them once
-/// per step instead of once per predict (a step is usually built once and used for many
-/// predicts); the fields are private so that they cannot disagree with the matrices.
+/// `||Φ||_∞ = max_i Σ_j |Φ_ij|` and `Σ_ij |Q_d,ij|` (a bound on the largest `|Q_d,ij|`).
+/// Storing them here computes them once per step instead of once per predict, and the fields
+/// are private so that they cannot disagree with the matrices.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DiscreteStep<T: Scalar, const N: usize> {
     phi: SMatrix<T, N, N>,
     qd: SMatrix<T, N, N>,
     phi_norm: T,
-    qd_max: T,
+    qd_abs_sum: T,
 }
 
 impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
     /// Builds a step from `Φ` and `Q_d`, checking finiteness (the forms check nothing else
     /// about `Q_d` than what their factorisation requires).
+    ///
+    /// One pass over each matrix: the row sums of `|Φ|` (added column by column, contiguous)
+    /// and `Σ |Q_d|` are finite exactly when the entries are, unless a sum of finite entries
+    /// overflows, which the exact test then tells apart. (The proposed vertical-channel
+    /// filter builds a step per predict.)
+    #[inline]
     pub fn new(phi: SMatrix<T, N, N>, qd: SMatrix<T, N, N>) -> Result<Self, CoreError> {
-        if !phi.iter().all(|v| v.is_finite()) {
+        let mut rows = SVector::<T, N>::zeros();
+        for col in phi.column_iter() {
+            rows += col.abs();
+        }
+        if !all_finite(&rows) && !phi.iter().all(|v| v.is_finite()) {
             return Err(CoreError::NonFinite { what: "Phi" });
         }
-        if !qd.iter().all(|v| v.is_finite()) {
+        let qd_abs_sum = abs_sum(&qd);
+        if !qd_abs_sum.is_finite() && !qd.iter().all(|v| v.is_finite()) {
             return Err(CoreError::NonFinite { what: "Q_d" });
         }
-        let phi_norm = phi
-            .row_iter()
-            .map(|row| row.iter().fold(T::zero(), |acc, v| acc + Float::abs(*v)))
-            .fold(T::zero(), Float::max);
-        let qd_max = qd
+        // Every row sum is a sum of magnitudes (no NaN), so the plain maximum is exact.
+        let phi_norm = rows
             .iter()
-            .fold(T::zero(), |acc, v| Float::max(acc, Float::abs(*v)));
+            .fold(T::zero(), |m, &v| if v > m { v } else { m });
         Ok(Self {
             phi,
             qd,
             phi_norm,
-            qd_max,
+            qd_abs_sum,
         })
     }
 
@@ -167,10 +175,10 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
         self.phi_norm
     }
 
-    /// `max_ij |Q_d,ij|`.
+    /// `Σ_ij |Q_d,ij|`, as computed (at least the largest `|Q_d,ij|`; `+∞` if it overflows).
     #[inline(always)]
-    pub fn qd_max(&self) -> T {
-        self.qd_max
+    pub fn qd_abs_sum(&self) -> T {
+        self.qd_abs_sum
     }
 
     /// The two matrices `(Φ, Q_d)`.

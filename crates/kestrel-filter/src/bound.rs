@@ -24,7 +24,7 @@
 //! whose magnitude sums `σ(·)` ([`abs_sum`], NaN-propagating) enter the bounds, so that a
 //! non-finite one makes the bound non-finite.
 //!
-//! With `c = ||Φ||_∞` and `q = max |Q_d|`:
+//! With `c = ||Φ||_∞` and `q = σ(Q_d) >= max |Q_d|`:
 //!
 //! - predict, `x⁻ = Φ x`, `P⁻ = Φ P Φ^T + Q_d` ([`congruence`]):
 //!   `|x⁻_i| <= (1 + γ_N) c b_x`, `|P⁻_ij| <= (1 + u) ((1 + γ_N)² c² b_P + q)`;
@@ -137,7 +137,7 @@ impl<T: Scalar> Bounds<T> {
         let c = step.phi_norm();
         Self {
             x: doubled(c * self.x),
-            p: doubled(c * c * self.p + step.qd_max()),
+            p: doubled(c * c * self.p + step.qd_abs_sum()),
         }
     }
 
@@ -305,8 +305,9 @@ mod tests {
             max_abs(&congruence(&ones, &(ones * b), &SMatrix::zeros())),
             true,
         );
-        // ... and Q_d alone (P = 0).
-        let step = DiscreteStep::new(ones, ones * 5.0).unwrap();
+        // ... and Q_d alone (P = 0; one entry, so that σ(Q_d) is its largest).
+        let q = SMatrix::<f64, N, N>::from_fn(|i, j| if i + j == 0 { 5.0 } else { 0.0 });
+        let step = DiscreteStep::new(ones, q).unwrap();
         let z = SMatrix::<f64, N, N>::zeros();
         let got = tight(&SVector::zeros(), &z).predict(&step);
         check("predict Q_d", got.p, 5.0, true);

@@ -411,11 +411,11 @@ impl VerticalExperiment {
                     lp.step(s.f[i], dt);
                 }
                 if filtered {
-                    self.prop_step
+                    let step = self
+                        .prop_step
                         .at(h_lin)
-                        .map_err(FilterError::from)
-                        .and_then(|step| kf.predict(&step))
-                        .map_err(RunError::at(variant, t))?;
+                        .map_err(|e| RunError::at(variant, t)(e.into()))?;
+                    kf.predict(&step).map_err(RunError::at(variant, t))?;
                 }
                 b_c *= decay;
             }
