@@ -231,3 +231,49 @@ impl<T: Scalar, const N: usize, const M: usize> MeasurementModel<T, N, M>
         self.r
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    /// The recorded magnitudes against their definitions (exact here: small integers).
+    #[test]
+    fn step_records_its_norms() {
+        let phi = Matrix3::<f64>::new(1.0, -2.0, 3.0, -4.0, 5.0, 0.0, 0.5, 0.0, -0.25);
+        let qd = Matrix3::<f64>::new(2.0, -1.0, 0.0, -1.0, 3.0, 0.0, 0.0, 0.0, 0.0);
+        let s = DiscreteStep::new(phi, qd).unwrap();
+        let inf_norm = (0..3)
+            .map(|i| (0..3).map(|j| phi[(i, j)].abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        assert_eq!(s.phi_norm().to_bits(), inf_norm.to_bits());
+        assert_eq!(s.phi_norm().to_bits(), 9f64.to_bits());
+        assert_eq!(s.qd_abs_sum().to_bits(), 7f64.to_bits());
+        assert_eq!(s.into_parts(), (phi, qd));
+    }
+
+    /// A non-finite entry anywhere is an error naming its matrix; finite entries whose sums
+    /// overflow are a valid step whose recorded magnitude is `+∞`.
+    #[test]
+    fn step_rejects_non_finite_entries_only() {
+        for k in 0..9 {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut m = Matrix3::<f64>::identity();
+                m[k] = bad;
+                let e = DiscreteStep::new(m, Matrix3::zeros()).unwrap_err();
+                assert!(
+                    matches!(e, CoreError::NonFinite { what: "Phi" }),
+                    "{k}: {e:?}"
+                );
+                let e = DiscreteStep::new(Matrix3::identity(), m).unwrap_err();
+                assert!(
+                    matches!(e, CoreError::NonFinite { what: "Q_d" }),
+                    "{k}: {e:?}"
+                );
+            }
+        }
+        let huge = Matrix3::repeat(f64::MAX);
+        let s = DiscreteStep::new(huge, huge).unwrap();
+        assert!(s.phi_norm().is_infinite() && s.qd_abs_sum().is_infinite());
+    }
+}
