@@ -21,6 +21,7 @@ pub mod stats;
 pub use discretise::{Discretised, Discretiser, ErrorEstimate, FirstOrder, Taylor, VanLoan};
 pub use error::CoreError;
 pub use model::{
-    ContinuousModel, DiscreteStep, LinearSensor, LtiModel, MeasurementModel, SpectralDensity,
+    AffineStep, ContinuousModel, DiscreteStep, LinearSensor, LtiModel, MeasurementModel,
+    SpectralDensity,
 };
 pub use scalar::Scalar;

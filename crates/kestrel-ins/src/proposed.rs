@@ -34,7 +34,7 @@
 
 use kestrel_core::scalar::c;
 use kestrel_core::{
-    ContinuousModel, CoreError, DiscreteStep, Discretiser, Scalar, SpectralDensity, VanLoan,
+    AffineStep, ContinuousModel, CoreError, Discretiser, Scalar, SpectralDensity, VanLoan,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -70,33 +70,10 @@ impl ProposedModel {
     }
 
     /// `(Φ0, Φ1, Q_d)` with `Φ(h) = Φ0 + h Φ1` exactly (see the module documentation).
-    pub fn affine_step<T: Scalar>(&self, dt: T) -> Result<AffineStep<T>, CoreError> {
+    pub fn affine_step<T: Scalar>(&self, dt: T) -> Result<AffineStep<T, 5>, CoreError> {
         let d0 = VanLoan.discretise_model(self, &T::zero(), dt)?;
         let d1 = VanLoan.discretise_model(self, &T::one(), dt)?;
-        Ok(AffineStep {
-            phi0: *d0.step.phi(),
-            phi1: d1.step.phi() - d0.step.phi(),
-            qd: *d0.step.qd(),
-        })
-    }
-}
-
-/// A discretisation affine in the operating point: `Φ(h) = Φ0 + h Φ1`, `Q_d` constant.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AffineStep<T: Scalar> {
-    /// `Φ(0)`.
-    pub phi0: SMatrix<T, 5, 5>,
-    /// `Φ(1) - Φ(0)`.
-    pub phi1: SMatrix<T, 5, 5>,
-    /// `Q_d`.
-    pub qd: SMatrix<T, 5, 5>,
-}
-
-impl<T: Scalar> AffineStep<T> {
-    /// The step at height `h`; errors if `Φ0 + h Φ1` is not finite (a non-finite or huge `h`).
-    #[inline]
-    pub fn at(&self, h: T) -> Result<DiscreteStep<T, 5>, CoreError> {
-        DiscreteStep::new(self.phi0 + self.phi1 * h, self.qd)
+        AffineStep::new(*d0.step.phi(), d1.step.phi() - d0.step.phi(), *d0.step.qd())
     }
 }
 
@@ -193,7 +170,7 @@ mod tests {
             // scaled by h: |h| ε ||Φ1|| plus each side's own estimate.
             let tol = 4.0
                 * (exact.error.phi * exact.step.phi().norm()
-                    + (1.0 + h.abs()) * f64::EPSILON * (a.phi1.norm() + 1.0));
+                    + (1.0 + h.abs()) * f64::EPSILON * (a.phi1().norm() + 1.0));
             assert!(
                 (s.phi() - exact.step.phi()).norm() <= tol,
                 "h {h}: {:e} > {tol:e}",

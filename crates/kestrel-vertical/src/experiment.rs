@@ -13,12 +13,12 @@
 //! reset (feedback), then the baro sample into the loop; then recording.
 
 use kestrel_core::noise::{ScalarProcess, white};
-use kestrel_core::{DiscreteStep, Discretiser, VanLoan};
+use kestrel_core::{AffineStep, DiscreteStep, Discretiser, VanLoan};
 use kestrel_filter::{AnyFilter, FilterError, KalmanFilter, UpdateMode};
 use kestrel_ins::channel::{DampingLoop, VerticalChannel};
 use kestrel_ins::constants::gravity;
 use kestrel_ins::conventional::{BaroMeasurement, ConventionalModel, GpsMeasurement};
-use kestrel_ins::proposed::{AffineStep, ProposedModel};
+use kestrel_ins::proposed::ProposedModel;
 use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
 use kestrel_ins::trajectory::{Trajectory, TruthSamples};
 use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank};
@@ -148,7 +148,7 @@ pub struct VerticalExperiment {
     /// The truth on the INS grid.
     pub truth: TruthSamples,
     conv_step: DiscreteStep<f64, 4>,
-    prop_step: AffineStep<f64>,
+    prop_step: AffineStep<f64, 5>,
     p0_conv: SMatrix<f64, 4, 4>,
     p0_prop: SMatrix<f64, 5, 5>,
     /// When false, every noise and initial error is zero (for the noiseless check).
