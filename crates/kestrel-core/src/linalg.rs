@@ -353,7 +353,8 @@ macro_rules! sweep {
 /// For `N <= UNROLL_MAX` (16) each column is a fixed-size matrix-vector product whose row
 /// count is a constant (`j + 1`, written out per column), so it is vectorised like the full
 /// product; above, a loop over the columns. On the 5-state bench the conventional step went
-/// from 57.0 to 50.1 ns with this and the a-priori bounds together (`docs/performance.md`,
+/// from 57.0 to 51.3 ns with this, the covariance form's a-priori bounds and its in-place
+/// predict together, and to 55.2 ns with the full product instead (`docs/performance.md`,
 /// session 6).
 #[inline(always)]
 pub fn congruence<T: Scalar, const N: usize>(
