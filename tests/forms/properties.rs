@@ -42,6 +42,11 @@ fn run_checked(f: &mut AnyFilter<f64, N>, ops: &[Op<N>]) -> Result<f64, TestCase
         match op {
             Op::Predict(phi, qd) => {
                 f.predict(&DiscreteStep::new(*phi, *qd).unwrap()).unwrap();
+                if matches!(f.form(), FormKind::Conventional | FormKind::Joseph) {
+                    // The covariance forms' time update mirrors its upper triangle.
+                    let p = f.covariance();
+                    prop_assert_eq!(p.map(f64::to_bits), p.transpose().map(f64::to_bits));
+                }
                 let g = phi.norm().powi(2);
                 e = g * e + c * (g * before.norm() + qd.norm());
             }
