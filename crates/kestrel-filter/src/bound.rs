@@ -48,9 +48,10 @@
 //! least its largest term (rounding is monotone).
 //!
 //! The bounds grow by about `2 c²` per predict, so after enough steps without a measurement
-//! they overflow and one full check measures them again (every 100-odd steps on the
-//! 5-state bench in `f64`, with `c ≈ 7`; every 10-odd in `f32`). A measured bound is the sum of
-//! the magnitudes, at most `N²` times the largest one.
+//! they overflow and one full check measures them again: once every 136 steps on the 5-state
+//! bench in `f64`, with `c ≈ 7` (callgrind: 735 in 100 000 steps), and by the same growth about
+//! eight times as often in `f32`, whose exponent range is an eighth of `f64`'s. A measured
+//! bound is the sum of the magnitudes, at most `N²` times the largest one.
 //!
 //! [`abs_sum`]: kestrel_core::linalg::abs_sum
 //! [`congruence`]: kestrel_core::linalg::congruence
