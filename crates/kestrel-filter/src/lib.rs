@@ -11,8 +11,9 @@
 //!
 //! A model from `kestrel-core` is written once and runs through every form unchanged.
 //! Every update computes the innovation, `S` and the NIS first ([`Innovation`]), can gate on a
-//! chi-square threshold ([`Gate`]), and commits all or nothing. See `docs/forms.md` for the
-//! equations, costs and failure modes.
+//! chi-square threshold ([`Gate`]), and commits all or nothing: no result that is not finite is
+//! ever stored (the covariance form proves most of its results finite from magnitude bounds it
+//! carries, and checks the rest). See `docs/forms.md` for the equations, costs and failure modes.
 //!
 //! ```
 //! use kestrel_core::{DiscreteStep, MeasurementModel};
