@@ -132,7 +132,6 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
     /// and `Σ |Q_d|` are finite exactly when the entries are, unless a sum of finite entries
     /// overflows, which the exact test then tells apart. (The proposed vertical-channel
     /// filter builds a step per predict.)
-    #[inline]
     pub fn new(phi: SMatrix<T, N, N>, qd: SMatrix<T, N, N>) -> Result<Self, CoreError> {
         let mut rows = SVector::<T, N>::zeros();
         for col in phi.column_iter() {
