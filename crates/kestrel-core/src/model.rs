@@ -24,7 +24,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::CoreError;
 use crate::linalg::{abs_sum, all_finite};
-use crate::scalar::Scalar;
+use crate::scalar::{Scalar, c, eps};
 use num_traits::Float;
 
 /// Spectral density of the continuous white noise `w`: diagonal where the physics allows.
@@ -128,26 +128,15 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
     /// Builds a step from `Φ` and `Q_d`, checking finiteness (the forms check nothing else
     /// about `Q_d` than what their factorisation requires).
     ///
-    /// One pass over each matrix: the row sums of `|Φ|` (added column by column, contiguous)
-    /// and `Σ |Q_d|` are finite exactly when the entries are, unless a sum of finite entries
-    /// overflows, which the exact test then tells apart. (The proposed vertical-channel
-    /// filter builds a step per predict.)
+    /// One pass over each matrix: the row sums of `|Φ|` and `Σ |Q_d|` are finite exactly when
+    /// the entries are, unless a sum of finite entries overflows, which the exact test then
+    /// tells apart.
     pub fn new(phi: SMatrix<T, N, N>, qd: SMatrix<T, N, N>) -> Result<Self, CoreError> {
-        let mut rows = SVector::<T, N>::zeros();
-        for col in phi.column_iter() {
-            rows += col.abs();
-        }
-        if !all_finite(&rows) && !phi.iter().all(|v| v.is_finite()) {
-            return Err(CoreError::NonFinite { what: "Phi" });
-        }
+        let phi_norm = inf_norm(&phi).ok_or(CoreError::NonFinite { what: "Phi" })?;
         let qd_abs_sum = abs_sum(&qd);
         if !qd_abs_sum.is_finite() && !qd.iter().all(|v| v.is_finite()) {
             return Err(CoreError::NonFinite { what: "Q_d" });
         }
-        // Every row sum is a sum of magnitudes (no NaN), so the plain maximum is exact.
-        let phi_norm = rows
-            .iter()
-            .fold(T::zero(), |m, &v| if v > m { v } else { m });
         Ok(Self {
             phi,
             qd,
@@ -206,6 +195,26 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
     }
 }
 
+/// `||Φ||_∞ = max_i Σ_j |Φ_ij|` as computed, or `None` if an entry is not finite.
+///
+/// The row sums of `|Φ|` are added column by column (contiguous, so vectorised); they are
+/// finite exactly when the entries are, unless a sum of finite entries overflows (`+∞`), which
+/// the exact test then tells apart.
+fn inf_norm<T: Scalar, const N: usize>(phi: &SMatrix<T, N, N>) -> Option<T> {
+    let mut rows = SVector::<T, N>::zeros();
+    for col in phi.column_iter() {
+        rows += col.abs();
+    }
+    if !all_finite(&rows) && !phi.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // Every row sum is a sum of magnitudes (no NaN), so the plain maximum is exact.
+    Some(
+        rows.iter()
+            .fold(T::zero(), |m, &v| if v > m { v } else { m }),
+    )
+}
+
 /// A family of steps affine in a scalar operating point `θ`: `Φ(θ) = Φ0 + θ Φ1`, with `Q_d`
 /// independent of `θ` (the proposed vertical-channel filter, exactly, with `θ` the height:
 /// `kestrel_ins::proposed::ProposedModel::affine_step`).
@@ -228,7 +237,7 @@ impl<T: Scalar, const N: usize> AffineStep<T, N> {
         qd: SMatrix<T, N, N>,
     ) -> Result<Self, CoreError> {
         let base = DiscreteStep::new(phi0, qd)?;
-        let phi1_norm = DiscreteStep::new(phi1, SMatrix::zeros())?.phi_norm();
+        let phi1_norm = inf_norm(&phi1).ok_or(CoreError::NonFinite { what: "Phi" })?;
         Ok(Self {
             phi0,
             phi1,
@@ -265,8 +274,7 @@ impl<T: Scalar, const N: usize> AffineStep<T, N> {
     #[inline]
     pub fn at(&self, theta: T) -> Result<DiscreteStep<T, N>, CoreError> {
         let phi = self.phi0 + self.phi1 * theta;
-        let slack =
-            T::one() + crate::scalar::c::<T>((2 * N + 8) as f64) * crate::scalar::eps::<T>();
+        let slack = T::one() + c::<T>((2 * N + 8) as f64) * eps::<T>();
         let norm = (self.base.phi_norm() + Float::abs(theta) * self.phi1_norm) * slack;
         if norm.is_finite() {
             Ok(DiscreteStep::with_magnitudes(

@@ -155,10 +155,7 @@ impl<T: Scalar> Bounds<T> {
             return Self::unknown();
         }
         let sk = abs_sum(gain);
-        Self {
-            x: doubled(self.x + sk * abs_sum(residual)),
-            p: doubled(self.p + sk * abs_sum(pht)),
-        }
+        self.updated(sk, residual, doubled(self.p + sk * abs_sum(pht)))
     }
 
     /// The bounds after the Joseph update `x⁺ = x + K ν`,
@@ -177,9 +174,15 @@ impl<T: Scalar> Bounds<T> {
         let sk = abs_sum(gain);
         let grow = T::one() + sk * abs_sum(h);
         let b = doubled(self.p * grow);
+        self.updated(sk, residual, doubled(b * grow + sk * sk * abs_sum(r)))
+    }
+
+    /// The bounds after an update `x⁺ = x + K ν` (`sk = σ(K)`) whose `P⁺` is bounded by `p`.
+    #[inline(always)]
+    fn updated<const M: usize>(self, sk: T, residual: &SVector<T, M>, p: T) -> Self {
         Self {
             x: doubled(self.x + sk * abs_sum(residual)),
-            p: doubled(b * grow + sk * sk * abs_sum(r)),
+            p,
         }
     }
 
