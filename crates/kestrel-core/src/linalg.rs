@@ -16,6 +16,8 @@
 //!   mirrored (an exactly symmetric result for less work than the full product).
 //! - finiteness and magnitude: [`all_finite`], [`abs_sum`] (a NaN-propagating bound on the
 //!   largest entry, for the a-priori overflow bounds of the covariance form).
+//! - [`mahalanobis_sq`]: `e^T P^{-1} e` by one fused Cholesky factorisation and forward
+//!   substitution (the NEES of a Monte Carlo run, every epoch).
 //! - symmetric helpers: asymmetry, minimum eigenvalue, PSD check, reciprocal condition.
 
 use nalgebra::{SMatrix, SVector};
@@ -625,6 +627,50 @@ pub fn psd_sqrt<T: Scalar, const N: usize>(
     Ok(l)
 }
 
+/// The squared Mahalanobis norm `e^T P^{-1} e` of `e` under a symmetric positive-definite `P`
+/// (a NEES or NIS), or `None` if `P` is not positive definite to working precision (a
+/// Cholesky pivot that is not `> 0`, NaN included).
+///
+/// One fused pass: the Cholesky factor `P = L L^T`, row by row,
+/// `L_ij = (P_ij - Σ_{k<j} L_ik L_jk) / L_jj`, `L_ii = sqrt(P_ii - Σ_{k<i} L_ik²)`, and with
+/// each row the forward substitution `y_i = (e_i - Σ_{k<i} L_ik y_k) / L_ii`; then
+/// `e^T P^{-1} e = e^T L^{-T} L^{-1} e = ||y||²`. Only the lower triangle of `P` is read.
+/// Cost `N³/6 + N²` flops and `N` square roots, with no back substitution and no stored
+/// solution (Golub & Van Loan, *Matrix Computations*, §4.2; Higham, *Accuracy and Stability of
+/// Numerical Algorithms*, §10.1, for the backward error `|ΔP| <= γ_{N+1} |L| |L^T|`). A NaN in
+/// `e` propagates to the result.
+#[inline]
+pub fn mahalanobis_sq<T: Scalar, const N: usize>(
+    e: &SVector<T, N>,
+    p: &SMatrix<T, N, N>,
+) -> Option<T> {
+    let mut l = [[T::zero(); N]; N];
+    let mut y = [T::zero(); N];
+    let mut sum = T::zero();
+    for i in 0..N {
+        for j in 0..i {
+            let mut s = p[(i, j)];
+            for (lik, ljk) in l[i].iter().zip(&l[j]).take(j) {
+                s -= *lik * *ljk;
+            }
+            l[i][j] = s / l[j][j];
+        }
+        let (mut d, mut r) = (p[(i, i)], e[i]);
+        for k in 0..i {
+            d -= l[i][k] * l[i][k];
+            r -= l[i][k] * y[k];
+        }
+        // Refuses a NaN pivot too (`NaN > 0` is false).
+        if d.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
+            return None;
+        }
+        l[i][i] = Float::sqrt(d);
+        y[i] = r / l[i][i];
+        sum += y[i] * y[i];
+    }
+    Some(sum)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -931,5 +977,102 @@ mod tests {
                 assert_eq!(s[(i, j)].to_bits(), 0u64);
             }
         }
+    }
+
+    /// `Q diag(λ) Q^T` with `Q` orthogonal (from the QR of a random matrix) and `λ` spread
+    /// geometrically over `[1, κ]`: an SPD matrix of 2-norm condition number `κ`.
+    fn spd_with_condition<const N: usize>(seed: u64, kappa: f64) -> SMatrix<f64, N, N> {
+        // nalgebra's QR needs a typenum dimension, so it runs on the dynamic copy.
+        let a = random_matrix::<N>(seed);
+        let qd = nalgebra::DMatrix::from_fn(N, N, |i, j| a[(i, j)]).qr().q();
+        let q = SMatrix::<f64, N, N>::from_fn(|i, j| qd[(i, j)]);
+        let lambda = SVector::<f64, N>::from_fn(|i, _| {
+            kappa.powf(if N > 1 {
+                i as f64 / (N - 1) as f64
+            } else {
+                0.0
+            })
+        });
+        let p = q * SMatrix::from_diagonal(&lambda) * q.transpose();
+        (p + p.transpose()) * 0.5
+    }
+
+    fn mahalanobis_matches_cholesky_solve<const N: usize>() {
+        for seed in 0..50u64 {
+            for kappa in [1.0, 1e3, 1e6] {
+                let p = spd_with_condition::<N>(seed, kappa);
+                let e = random_matrix::<N>(seed + 1000).column(0).into_owned();
+                let ch = nalgebra::Cholesky::new(p).expect("SPD by construction");
+                let want = e.dot(&ch.solve(&e));
+                let got = mahalanobis_sq(&e, &p).expect("SPD by construction");
+                // Each method is Cholesky-backward-stable: it computes e^T (P + ΔP)^{-1} e with
+                // ||ΔP||_2 <= N γ_{3N+1} ||P||_2 (Higham Thm 10.4 and ||L|| ||L^T|| <= N ||P||),
+                // so its relative error is at most ||ΔP|| ||P^{-1}|| <= N (3N+1) κ ε to first
+                // order; the dot products add γ_N. Two methods: twice that, with κ measured
+                // from the constructed spectrum (rounding of Q moves it by O(ε)).
+                let n = N as f64;
+                let tol = 2.0 * n * (3.0 * n + 2.0) * kappa * f64::EPSILON;
+                assert!(
+                    (got - want).abs() <= tol * want,
+                    "N = {N}, seed {seed}, κ = {kappa}: {got} against {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn mahalanobis_agrees_with_cholesky_solve() {
+        mahalanobis_matches_cholesky_solve::<1>();
+        mahalanobis_matches_cholesky_solve::<2>();
+        mahalanobis_matches_cholesky_solve::<4>();
+        mahalanobis_matches_cholesky_solve::<5>();
+        mahalanobis_matches_cholesky_solve::<9>();
+    }
+
+    #[test]
+    fn mahalanobis_of_known_cases() {
+        // Diagonal P: Σ e_i² / p_i, each term rounded twice and the sum three times.
+        let p = SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(4.0, 0.25, 9.0));
+        let e = Vector3::new(2.0, 0.5, -3.0);
+        let got = mahalanobis_sq(&e, &p).unwrap();
+        assert!((got - 3.0).abs() <= 8.0 * f64::EPSILON * 3.0, "{got}");
+        // [[2,1],[1,2]]^{-1} = [[2,-1],[-1,2]]/3: e = (1, 1) gives 2/3, e = (1, -1) gives 2.
+        let p2 = nalgebra::Matrix2::new(2.0, 1.0, 1.0, 2.0);
+        for (e, want) in [
+            (nalgebra::Vector2::new(1.0, 1.0), 2.0 / 3.0),
+            (nalgebra::Vector2::new(1.0, -1.0), 2.0),
+        ] {
+            let got = mahalanobis_sq(&e, &p2).unwrap();
+            assert!(
+                (got - want).abs() <= 16.0 * f64::EPSILON * want,
+                "{got} against {want}"
+            );
+        }
+        // Only the lower triangle is read: garbage above it changes no bit.
+        let mut q = spd_with_condition::<5>(7, 1e2);
+        let e5 = random_matrix::<5>(8).column(0).into_owned();
+        let before = mahalanobis_sq(&e5, &q).unwrap();
+        for i in 0..5 {
+            for j in i + 1..5 {
+                q[(i, j)] = f64::NAN;
+            }
+        }
+        assert_eq!(mahalanobis_sq(&e5, &q).unwrap().to_bits(), before.to_bits());
+    }
+
+    #[test]
+    fn mahalanobis_refuses_what_is_not_positive_definite() {
+        let e = Vector3::new(1.0, 2.0, 3.0);
+        let indefinite = Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        assert_eq!(mahalanobis_sq(&e, &indefinite), None);
+        // Singular: the second pivot is exactly 0.
+        let singular = Matrix3::new(1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        assert_eq!(mahalanobis_sq(&e, &singular), None);
+        let mut nan = Matrix3::identity();
+        nan[(2, 1)] = f64::NAN;
+        assert_eq!(mahalanobis_sq(&e, &nan), None);
+        // A NaN error vector is not hidden.
+        let got = mahalanobis_sq(&Vector3::new(1.0, f64::NAN, 0.0), &Matrix3::identity());
+        assert!(got.is_some_and(f64::is_nan));
     }
 }

@@ -12,6 +12,7 @@
 //! reset (feedback); for the proposed filter the GPS update, the loop and baro-correction
 //! reset (feedback), then the baro sample into the loop; then recording.
 
+use kestrel_core::linalg::mahalanobis_sq;
 use kestrel_core::noise::{ScalarProcess, white};
 use kestrel_core::{AffineStep, DiscreteStep, Discretiser, VanLoan};
 use kestrel_filter::{AnyFilter, FilterError, KalmanFilter, UpdateMode};
@@ -22,7 +23,7 @@ use kestrel_ins::proposed::ProposedModel;
 use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
 use kestrel_ins::trajectory::{Trajectory, TruthSamples};
 use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank};
-use nalgebra::{Cholesky, SMatrix, SVector, Vector1};
+use nalgebra::{SMatrix, SVector, Vector1};
 
 use crate::scenario::{Initial, Resolved};
 use crate::variant::Variant;
@@ -457,12 +458,10 @@ impl VerticalExperiment {
     }
 }
 
-/// `e^T P^{-1} e` by Cholesky (NaN if `P` is not positive definite: visible, not hidden).
+/// `e^T P^{-1} e` by one fused Cholesky pass ([`mahalanobis_sq`]; NaN if `P` is not positive
+/// definite: visible, not hidden).
 fn nees<const N: usize>(e: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> f64 {
-    match Cholesky::new(*p) {
-        Some(ch) => e.dot(&ch.solve(e)),
-        None => f64::NAN,
-    }
+    mahalanobis_sq(e, p).unwrap_or(f64::NAN)
 }
 
 impl Experiment for VerticalExperiment {
