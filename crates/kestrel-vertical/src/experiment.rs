@@ -412,11 +412,12 @@ impl VerticalExperiment {
                     lp.step(s.f[i], dt);
                 }
                 if filtered {
-                    let step = self
-                        .prop_step
-                        .at(h_lin)
-                        .map_err(|e| RunError::at(variant, t)(e.into()))?;
-                    kf.predict(&step).map_err(RunError::at(variant, t))?;
+                    // Borrowed inside the Result, not moved out of it (a 400-byte copy
+                    // per predict otherwise).
+                    match &self.prop_step.at(h_lin) {
+                        Ok(step) => kf.predict(step).map_err(RunError::at(variant, t))?,
+                        Err(e) => return Err(RunError::at(variant, t)(e.clone().into())),
+                    }
                 }
                 b_c *= decay;
             }
