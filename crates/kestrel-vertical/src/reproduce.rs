@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 
 use kestrel_sim::output::{OutputError, Staging, series_csv};
 use kestrel_sim::{Settings, SimError, Summary, plot};
+use rayon::prelude::*;
 
 use crate::experiment::{RunError, VerticalExperiment};
 use crate::report;
@@ -120,6 +121,52 @@ fn present<'a>(resolved: &Resolved, ids: &[&'a str]) -> Vec<&'a str> {
         .collect()
 }
 
+/// One file of a trajectory's output (a CSV, or a figure as PNG and SVG).
+enum Piece<'a> {
+    Csv(&'a TrajectoryResult),
+    Trajectory(&'a TrajectoryResult),
+    Rms {
+        r: &'a TrajectoryResult,
+        kind: &'static str,
+        vars: &'a [&'a str],
+        ch: &'static str,
+        unit: &'static str,
+    },
+}
+
+impl Piece<'_> {
+    fn write(&self, staging: &Staging, figures: &Path) -> Result<(), OutputError> {
+        match *self {
+            Piece::Csv(r) => {
+                let csv = series_csv(&r.summary, &[("true_height", &r.height)])?;
+                staging.write(&format!("{}.csv", r.name), &csv)
+            }
+            Piece::Trajectory(r) => plot::trajectory(
+                figures,
+                &format!("{}-trajectory", r.name),
+                &format!("{}: true height", r.name),
+                &r.times,
+                &r.height,
+            ),
+            Piece::Rms {
+                r,
+                kind,
+                vars,
+                ch,
+                unit,
+            } => plot::rms(
+                figures,
+                &format!("{}-{ch}-{kind}", r.name),
+                &format!("{}: {ch} error, proposed {kind} vs conventional", r.name),
+                &r.summary,
+                ch,
+                unit,
+                vars,
+            ),
+        }
+    }
+}
+
 /// Writes every output into `out` (atomically).
 pub fn write(
     resolved: &Resolved,
@@ -129,53 +176,53 @@ pub fn write(
 ) -> Result<PathBuf, ReproduceError> {
     let staging = Staging::begin(out)?;
     let claims = report::evaluate(results);
+    let figures = staging.path().join("figures");
+    if plots {
+        std::fs::create_dir_all(&figures).map_err(|source| OutputError::Io {
+            path: figures.clone(),
+            source,
+        })?;
+    }
+    let ff = present(
+        resolved,
+        &[
+            Variant::ProposedFeedforward.id(),
+            Variant::ConventionalFeedback.id(),
+            Variant::ConventionalFeedforward.id(),
+        ],
+    );
+    let fb = present(
+        resolved,
+        &[
+            Variant::ProposedFeedback.id(),
+            Variant::ConventionalFeedback.id(),
+            Variant::ConventionalFeedforward.id(),
+        ],
+    );
+    let mut pieces = Vec::new();
     for r in results {
-        let csv = series_csv(&r.summary, &[("true_height", &r.height)])?;
-        staging.write(&format!("{}.csv", r.name), &csv)?;
+        pieces.push(Piece::Csv(r));
         if plots {
-            let dir = staging.path().join("figures");
-            std::fs::create_dir_all(&dir).map_err(|source| OutputError::Io {
-                path: dir.clone(),
-                source,
-            })?;
-            plot::trajectory(
-                &dir,
-                &format!("{}-trajectory", r.name),
-                &format!("{}: true height", r.name),
-                &r.times,
-                &r.height,
-            )?;
-            let ff = present(
-                resolved,
-                &[
-                    Variant::ProposedFeedforward.id(),
-                    Variant::ConventionalFeedback.id(),
-                    Variant::ConventionalFeedforward.id(),
-                ],
-            );
-            let fb = present(
-                resolved,
-                &[
-                    Variant::ProposedFeedback.id(),
-                    Variant::ConventionalFeedback.id(),
-                    Variant::ConventionalFeedforward.id(),
-                ],
-            );
+            pieces.push(Piece::Trajectory(r));
             for (kind, vars) in [("feedforward", &ff), ("feedback", &fb)] {
                 for (ch, unit) in [("altitude", "m"), ("velocity", "m/s")] {
-                    plot::rms(
-                        &dir,
-                        &format!("{}-{ch}-{kind}", r.name),
-                        &format!("{}: {ch} error, proposed {kind} vs conventional", r.name),
-                        &r.summary,
+                    pieces.push(Piece::Rms {
+                        r,
+                        kind,
+                        vars,
                         ch,
                         unit,
-                        vars,
-                    )?;
+                    });
                 }
             }
         }
     }
+    // Every piece is its own file, so they are written in parallel (rendering a figure is
+    // most of the output's time); the first error aborts, and the staging directory is then
+    // deleted whole.
+    pieces
+        .par_iter()
+        .try_for_each(|piece| piece.write(&staging, &figures))?;
     let json = serde_json::json!({
         "tool": concat!("kestrel ", env!("CARGO_PKG_VERSION")),
         "runs": resolved.scenario.run.runs,
