@@ -25,7 +25,7 @@ fn reproduce(c: &mut Criterion) {
     let results = simulate(&resolved, 0, |_, _, _| {}).expect("runs");
     let dir = std::env::temp_dir().join(format!("kestrel-bench-{}", std::process::id()));
     g.bench_function("write-outputs-with-figures", |b| {
-        b.iter(|| black_box(write(&resolved, &results, &dir, true).expect("write")))
+        b.iter(|| black_box(write(&resolved, &results, &dir, true, 0).expect("write")))
     });
     let _ = std::fs::remove_dir_all(&dir);
     g.finish();

@@ -37,3 +37,49 @@ fn same_result_with_any_thread_count() {
             .collect::<String>()
     );
 }
+
+/// The written outputs (CSV, JSON, Markdown, every PNG and SVG) are byte-identical whatever
+/// the number of threads writing them.
+#[test]
+fn written_outputs_are_the_same_with_any_thread_count() {
+    use kestrel::vertical::reproduce::write;
+    let mut sc = Scenario::paper();
+    sc.run.duration = 60.0;
+    sc.run.windows = vec![[0.0, 60.0]];
+    let resolved = super::with_runs(&sc, 3);
+    let results = simulate(&resolved, 2, |_, _, _| {}).unwrap();
+    let base = std::env::temp_dir().join(format!("kestrel-write-threads-{}", std::process::id()));
+    let files = |threads: usize| {
+        let dir = base.join(format!("t{threads}"));
+        write(&resolved, &results, &dir, true, threads).unwrap();
+        let mut out = Vec::new();
+        let mut stack = vec![dir.clone()];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else {
+                    let name = p.strip_prefix(&dir).unwrap().display().to_string();
+                    out.push((name, std::fs::read(&p).unwrap()));
+                }
+            }
+        }
+        out.sort();
+        out
+    };
+    let one = files(1);
+    let three = files(3);
+    let _ = std::fs::remove_dir_all(&base);
+    // 3 trajectories: a CSV each, 5 figures each as PNG and SVG, and the three summaries.
+    assert_eq!(
+        one.len(),
+        3 + 3 * 5 * 2 + 3,
+        "{:?}",
+        one.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    for (a, b) in one.iter().zip(&three) {
+        assert_eq!(a.0, b.0);
+        assert!(a.1 == b.1, "{} differs between 1 and 3 threads", a.0);
+    }
+}

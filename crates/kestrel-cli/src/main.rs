@@ -160,7 +160,7 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
     .map_err(|e| Failure::Runtime(e.to_string()))?;
     let sim = start.elapsed();
     bar.finish_and_clear();
-    let out = reproduce::write(&resolved, &results, &o.out, !o.no_plots)
+    let out = reproduce::write(&resolved, &results, &o.out, !o.no_plots, o.threads)
         .map_err(|e: ReproduceError| Failure::Runtime(e.to_string()))?;
     eprintln!(
         "{} runs x {} trajectories in {:.2} s (simulation {:.2} s); results in {}",

@@ -66,6 +66,9 @@ pub enum ReproduceError {
     /// Writing failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// The worker thread pool could not be built.
+    #[error("thread pool: {0}")]
+    ThreadPool(String),
 }
 
 /// Applies overrides and validates.
@@ -167,13 +170,18 @@ impl Piece<'_> {
     }
 }
 
-/// Writes every output into `out` (atomically).
+/// Writes every output into `out` (atomically), on `threads` worker threads (0: all cores).
 pub fn write(
     resolved: &Resolved,
     results: &[TrajectoryResult],
     out: &Path,
     plots: bool,
+    threads: usize,
 ) -> Result<PathBuf, ReproduceError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| ReproduceError::ThreadPool(e.to_string()))?;
     let staging = Staging::begin(out)?;
     let claims = report::evaluate(results);
     let figures = staging.path().join("figures");
@@ -220,9 +228,11 @@ pub fn write(
     // Every piece is its own file, so they are written in parallel (rendering a figure is
     // most of the output's time); the first error aborts, and the staging directory is then
     // deleted whole.
-    pieces
-        .par_iter()
-        .try_for_each(|piece| piece.write(&staging, &figures))?;
+    pool.install(|| {
+        pieces
+            .par_iter()
+            .try_for_each(|piece| piece.write(&staging, &figures))
+    })?;
     let json = serde_json::json!({
         "tool": concat!("kestrel ", env!("CARGO_PKG_VERSION")),
         "runs": resolved.scenario.run.runs,
