@@ -103,14 +103,20 @@ impl Accumulator {
         assert_eq!(rec.dims(), self.dims, "record does not match the layout");
         let (v, c, e) = self.dims;
         self.runs += 1;
-        for i in 0..v * c * e {
-            let x = rec.error[i];
-            self.sum_e[i] += x;
-            self.sum_e2[i] += x * x;
-            self.sum_var[i] += rec.variance[i];
+        // Element-wise sums as zipped iterators: no bounds checks, so they vectorise (each
+        // element is still summed over runs in run order, bit for bit as an indexed loop).
+        let sums = self
+            .sum_e
+            .iter_mut()
+            .zip(&mut self.sum_e2)
+            .zip(&mut self.sum_var);
+        for (((se, se2), sv), (&x, &var)) in sums.zip(rec.error.iter().zip(&rec.variance)) {
+            *se += x;
+            *se2 += x * x;
+            *sv += var;
         }
-        for i in 0..v * e {
-            self.sum_nees[i] += rec.nees[i];
+        for (sn, &x) in self.sum_nees.iter_mut().zip(&rec.nees) {
+            *sn += x;
         }
         let nw = self.windows.len();
         for vc in 0..v * c {
