@@ -3,7 +3,7 @@
 //!
 //! Determinism: runs are processed in fixed chunks of [`CHUNK`] runs (independent of the
 //! thread count); within a chunk they execute in parallel (rayon), and their records are then
-//! folded into the accumulators strictly in run order. Every floating-point sum is therefore
+//! folded into the accumulators strictly in run order (while the next chunk runs). Every floating-point sum is therefore
 //! formed in the same order whatever the number of threads, and the result is bit-for-bit
 //! the same with 1 thread or many. Memory is `O(CHUNK × record)`, not `O(runs)`.
 
@@ -152,7 +152,20 @@ pub enum SimError<E: std::error::Error> {
     ThreadPool(String),
 }
 
-/// Runs the experiment; `progress(done, total)` is called after each chunk.
+/// Folds a chunk's records into the accumulators in run order; the first failed run's error
+/// (in run order) is returned. Returns the number of runs folded.
+fn fold<E: std::error::Error>(
+    acc: &mut Accumulator,
+    records: Vec<Result<RunRecord, SimError<E>>>,
+) -> Result<usize, SimError<E>> {
+    let n = records.len();
+    for rec in records {
+        acc.add(&rec?);
+    }
+    Ok(n)
+}
+
+/// Runs the experiment; `progress(done, total)` is called after each chunk is folded.
 pub fn run<X: Experiment>(
     experiment: &X,
     settings: &Settings,
@@ -167,32 +180,124 @@ pub fn run<X: Experiment>(
         .num_threads(settings.threads)
         .build()
         .map_err(|e| SimError::ThreadPool(e.to_string()))?;
+    let chunk = |start: usize, end: usize| -> Vec<Result<RunRecord, SimError<X::Error>>> {
+        (start..end)
+            .into_par_iter()
+            .map(|run| {
+                let mut rec = RunRecord::new(&layout);
+                experiment
+                    .run(
+                        SeedBank {
+                            master: settings.seed,
+                            run: run as u64,
+                        },
+                        &mut rec,
+                    )
+                    .map(|_| rec)
+                    .map_err(|source| SimError::Run { run, source })
+            })
+            .collect()
+    };
+    // A pipeline of two stages: while chunk k+1 runs, chunk k is folded (in run order, on
+    // one worker; the others steal chunk k+1's runs), so the serial fold is off the
+    // critical path. The fold order, and so every sum, is the same as folding each chunk
+    // after it finished.
+    let (mut pending, mut folded) = (Vec::new(), 0);
     let mut start = 0;
     while start < settings.runs {
         let end = (start + CHUNK).min(settings.runs);
-        let records: Vec<Result<RunRecord, SimError<X::Error>>> = pool.install(|| {
-            (start..end)
-                .into_par_iter()
-                .map(|run| {
-                    let mut rec = RunRecord::new(&layout);
-                    experiment
-                        .run(
-                            SeedBank {
-                                master: settings.seed,
-                                run: run as u64,
-                            },
-                            &mut rec,
-                        )
-                        .map(|_| rec)
-                        .map_err(|source| SimError::Run { run, source })
-                })
-                .collect()
-        });
-        for rec in records {
-            acc.add(&rec?);
+        let done = std::mem::take(&mut pending);
+        let (records, result) =
+            pool.install(|| rayon::join(|| chunk(start, end), || fold(&mut acc, done)));
+        folded += result?;
+        if folded > 0 {
+            progress(folded, settings.runs);
         }
+        pending = records;
         start = end;
-        progress(start, settings.runs);
     }
+    folded += fold(&mut acc, pending)?;
+    progress(folded, settings.runs);
     Ok(acc.finish(layout, settings))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Run `r` records the error `r` (epoch 0) and `r / 2` (epoch 1); the runs in `fail` fail.
+    struct Toy {
+        fail: Vec<usize>,
+    }
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("toy failure")]
+    struct ToyError;
+
+    impl Experiment for Toy {
+        type Error = ToyError;
+        fn layout(&self) -> Layout {
+            Layout {
+                variants: vec!["v".into()],
+                channels: vec![Channel {
+                    name: "c".into(),
+                    unit: "m".into(),
+                }],
+                times: vec![0.0, 1.0],
+                nees_dof: vec![1],
+                run_stats: vec![],
+            }
+        }
+        fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), ToyError> {
+            let r = seeds.run as usize;
+            if self.fail.contains(&r) {
+                return Err(ToyError);
+            }
+            out.set(0, 0, 0, r as f64, 1.0);
+            out.set(0, 0, 1, r as f64 * 0.5, 1.0);
+            out.set_nees(0, 0, 1.0);
+            out.set_nees(0, 1, 1.0);
+            Ok(())
+        }
+    }
+
+    fn settings(runs: usize, threads: usize) -> Settings {
+        Settings {
+            runs,
+            seed: 1,
+            threads,
+            windows: vec![(0.0, 1.0)],
+        }
+    }
+
+    #[test]
+    fn every_run_is_folded_once_and_progress_reaches_the_total() {
+        // 50 runs: three full chunks and a partial one. Integer errors make the sums exact
+        // (Σ r = 1225, Σ r² = 40425 for r < 50), so the statistics are known to the bit.
+        for threads in [1, 2, 3] {
+            let mut calls = Vec::new();
+            let s = run(&Toy { fail: vec![] }, &settings(50, threads), |d, t| {
+                calls.push((d, t))
+            })
+            .unwrap();
+            let ch = &s.series[0].channels[0];
+            assert_eq!(ch.mean[0].to_bits(), 24.5f64.to_bits());
+            assert_eq!(ch.mean[1].to_bits(), 12.25f64.to_bits());
+            assert_eq!(ch.rms[0].to_bits(), 808.5f64.sqrt().to_bits());
+            assert_eq!(calls, vec![(16, 50), (32, 50), (48, 50), (50, 50)]);
+        }
+    }
+
+    #[test]
+    fn the_first_failed_run_in_run_order_is_reported() {
+        for (fail, first) in [(vec![21, 40], 21), (vec![40, 3], 3), (vec![49], 49)] {
+            for threads in [1, 2] {
+                let toy = Toy { fail: fail.clone() };
+                match run(&toy, &settings(50, threads), |_, _| {}) {
+                    Err(SimError::Run { run, .. }) => assert_eq!(run, first, "{fail:?}"),
+                    other => panic!("{fail:?}: expected a run error, got {other:?}"),
+                }
+            }
+        }
+    }
 }
