@@ -78,6 +78,7 @@ fn written_outputs_are_the_same_with_any_thread_count() {
         "{:?}",
         one.iter().map(|f| &f.0).collect::<Vec<_>>()
     );
+    assert_eq!(one.len(), three.len());
     for (a, b) in one.iter().zip(&three) {
         assert_eq!(a.0, b.0);
         assert!(a.1 == b.1, "{} differs between 1 and 3 threads", a.0);

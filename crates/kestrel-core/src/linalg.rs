@@ -635,7 +635,7 @@ pub fn psd_sqrt<T: Scalar, const N: usize>(
 /// `L_ij = (P_ij - Σ_{k<j} L_ik L_jk) / L_jj`, `L_ii = sqrt(P_ii - Σ_{k<i} L_ik²)`, and with
 /// each row the forward substitution `y_i = (e_i - Σ_{k<i} L_ik y_k) / L_ii`; then
 /// `e^T P^{-1} e = e^T L^{-T} L^{-1} e = ||y||²`. Only the lower triangle of `P` is read.
-/// Cost `N³/6 + N²` flops and `N` square roots, with no back substitution and no stored
+/// Cost about `N³/3 + N²` flops and `N` square roots, with no back substitution and no stored
 /// solution (Golub & Van Loan, *Matrix Computations*, §4.2; Higham, *Accuracy and Stability of
 /// Numerical Algorithms*, §10.1, for the backward error `|ΔP| <= γ_{N+1} |L| |L^T|`). A NaN in
 /// `e` propagates to the result.
@@ -1037,6 +1037,9 @@ mod tests {
         let got = mahalanobis_sq(&e, &p).unwrap();
         assert!((got - 3.0).abs() <= 8.0 * f64::EPSILON * 3.0, "{got}");
         // [[2,1],[1,2]]^{-1} = [[2,-1],[-1,2]]/3: e = (1, 1) gives 2/3, e = (1, -1) gives 2.
+        // A dozen roundings of at most ε/2 each (6 ε to first order); the two subtractions,
+        // 2 - 1/2 and 1 ∓ 1/2, amplify their inputs' errors at most twofold: under 16 ε
+        // (measured: 0.25 ε and 0).
         let p2 = nalgebra::Matrix2::new(2.0, 1.0, 1.0, 2.0);
         for (e, want) in [
             (nalgebra::Vector2::new(1.0, 1.0), 2.0 / 3.0),

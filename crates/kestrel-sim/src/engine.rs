@@ -3,10 +3,10 @@
 //!
 //! Determinism: runs are processed in fixed chunks of [`CHUNK`] runs (independent of the
 //! thread count); within a chunk they execute in parallel (rayon), and their records are then
-//! folded into the accumulators strictly in run order (while the next chunk runs). Every floating-point sum is therefore
-//! formed in the same order whatever the number of threads, and the result is bit-for-bit
-//! the same with 1 thread or many. Memory is `O(2 CHUNK × record)` (the chunk running and the
-//! chunk being folded), not `O(runs)`.
+//! folded into the accumulators strictly in run order (while the next chunk runs). Every
+//! floating-point sum is therefore formed in the same order whatever the number of threads,
+//! and the result is bit-for-bit the same with 1 thread or many. Memory is
+//! `O(2 CHUNK × record)` (the chunk running and the chunk being folded), not `O(runs)`.
 
 use rayon::prelude::*;
 
