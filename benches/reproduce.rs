@@ -7,6 +7,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use kestrel::sim::output::Replace;
 use kestrel::sim::{Experiment, RunRecord, SeedBank};
 use kestrel::vertical::Scenario;
 use kestrel::vertical::experiment::VerticalExperiment;
@@ -25,7 +26,11 @@ fn reproduce(c: &mut Criterion) {
     let results = simulate(&resolved, 0, |_, _, _| {}).expect("runs");
     let dir = std::env::temp_dir().join(format!("kestrel-bench-{}", std::process::id()));
     g.bench_function("write-outputs-with-figures", |b| {
-        b.iter(|| black_box(write(&resolved, &results, &dir, true, 0).expect("write")))
+        b.iter(|| {
+            black_box(
+                write(&resolved, &results, &dir, Replace::IfKestrels, true, 0).expect("write"),
+            )
+        })
     });
     let _ = std::fs::remove_dir_all(&dir);
     g.finish();

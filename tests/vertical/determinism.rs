@@ -42,6 +42,7 @@ fn same_result_with_any_thread_count() {
 /// the number of threads writing them.
 #[test]
 fn written_outputs_are_the_same_with_any_thread_count() {
+    use kestrel::sim::output::Replace;
     use kestrel::vertical::reproduce::write;
     let mut sc = Scenario::paper();
     sc.run.duration = 60.0;
@@ -51,7 +52,15 @@ fn written_outputs_are_the_same_with_any_thread_count() {
     let base = std::env::temp_dir().join(format!("kestrel-write-threads-{}", std::process::id()));
     let files = |threads: usize| {
         let dir = base.join(format!("t{threads}"));
-        write(&resolved, &results, &dir, true, threads).unwrap();
+        write(
+            &resolved,
+            &results,
+            &dir,
+            Replace::IfKestrels,
+            true,
+            threads,
+        )
+        .unwrap();
         let mut out = Vec::new();
         let mut stack = vec![dir.clone()];
         while let Some(d) = stack.pop() {

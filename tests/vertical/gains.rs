@@ -40,7 +40,7 @@ fn chosen_poles_are_the_loops_poles() {
         vec![Complex::new(-0.3, 0.1), Complex::new(-0.3, -0.1)],
     ] {
         let g = LoopGains::from_poles(&poles).unwrap();
-        let mut got = g.poles();
+        let mut got = g.poles().unwrap();
         assert_eq!(got.len(), poles.len());
         // Each requested pole is within the eigenvalue solver's accuracy (simple, well
         // separated roots: ~ε κ with κ < 100) of some computed pole.

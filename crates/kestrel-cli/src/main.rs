@@ -8,16 +8,20 @@
 //!   weakest directions, bias/scale-factor separability along the trajectories);
 //! - `kestrel scenario`: prints the embedded default scenario (a starting point for your own).
 //!
-//! Exit codes: 0 success; 2 bad usage or an invalid scenario (nothing written); 1 a failure
-//! while running or writing (nothing written either: outputs are committed atomically).
+//! Exit codes: 0 success; 2 bad usage, an invalid scenario or an output path that is not
+//! kestrel's to replace (nothing written or touched); 1 a failure while running or writing
+//! (nothing written either: outputs are committed atomically). A closed standard output (a
+//! broken pipe) ends the program quietly; a full one is an error (exit 1), never a panic.
 
-use std::path::PathBuf;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use kestrel_ins::gains::{LoopGains, LoopOrder};
+use kestrel_sim::output::{OutputError, Replace, check_target};
 use kestrel_vertical::Scenario;
 use kestrel_vertical::reproduce::{self, Overrides, ReproduceError};
 use nalgebra::Complex;
@@ -41,12 +45,17 @@ struct RunOptions {
     /// Master seed (overrides the scenario).
     #[arg(long)]
     seed: Option<u64>,
-    /// Output directory (replaced atomically when the run completes).
+    /// Output directory: created, or replaced atomically when the run completes if it is
+    /// empty or a results directory kestrel wrote.
     #[arg(long, default_value = "results")]
     out: PathBuf,
-    /// Worker threads (0: all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
+    /// Replace the output directory even if kestrel did not write it (never a file, a
+    /// symbolic link, the current directory, an ancestor of it or the home directory).
+    #[arg(long)]
+    force: bool,
+    /// Worker threads (0: all cores; at most 256).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=256))]
+    threads: u16,
     /// Skip the figures.
     #[arg(long)]
     no_plots: bool,
@@ -66,7 +75,7 @@ enum Command {
     /// Damping-loop gains from a time constant or from poles.
     Gains {
         /// Time constant T (s): all roots at -1/T.
-        #[arg(long, conflicts_with = "poles")]
+        #[arg(long, conflicts_with = "poles", allow_hyphen_values = true)]
         time_constant: Option<f64>,
         /// Loop order for --time-constant (2 or 3).
         #[arg(long, default_value_t = 3)]
@@ -91,9 +100,13 @@ enum Command {
         /// Window length along trajectories, s.
         #[arg(long, default_value_t = 60.0)]
         window: f64,
-        /// Also write observability.json, observability.txt and figures into this directory.
+        /// Also write observability.json, observability.txt and figures into this directory
+        /// (the same rules as `reproduce --out`).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace the --out directory even if kestrel did not write it.
+        #[arg(long)]
+        force: bool,
     },
     /// Print the embedded default scenario.
     Scenario,
@@ -129,6 +142,45 @@ fn parse_complex(s: &str) -> Result<Complex<f64>, String> {
 enum Failure {
     Usage(String),
     Runtime(String),
+    /// Standard output was closed by its reader: stop quietly.
+    BrokenPipe,
+}
+
+/// Writes to standard output; a closed pipe stops the program quietly, any other failure
+/// (a full disk) is an error.
+fn emit(text: &str) -> Result<(), Failure> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(Failure::BrokenPipe),
+        Err(e) => Err(Failure::Runtime(format!("writing to standard output: {e}"))),
+    }
+}
+
+/// Writes a line to standard error, ignoring failure (there is nowhere left to report it).
+fn note(text: &str) {
+    let _ = writeln!(std::io::stderr().lock(), "{text}");
+}
+
+fn replace_policy(force: bool) -> Replace {
+    if force {
+        Replace::Force
+    } else {
+        Replace::IfKestrels
+    }
+}
+
+/// An output error: a refused path is bad usage (exit 2), anything else a runtime failure.
+fn output_failure(e: OutputError) -> Failure {
+    match e {
+        OutputError::Refused { .. } => Failure::Usage(e.to_string()),
+        other => Failure::Runtime(other.to_string()),
+    }
+}
+
+/// Refuses an output path before any computation (nothing is touched).
+fn preflight(out: &Path, force: bool) -> Result<(), Failure> {
+    check_target(out, replace_policy(force)).map_err(output_failure)
 }
 
 fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
@@ -138,6 +190,8 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
     };
     let resolved = reproduce::resolve(scenario, &overrides)
         .map_err(|e| Failure::Usage(format!("invalid scenario: {e}")))?;
+    preflight(&o.out, o.force)?;
+    let threads = usize::from(o.threads);
     let total = resolved.scenario.run.runs * resolved.trajectories.len();
     let bar = ProgressBar::new(total as u64);
     bar.set_style(
@@ -147,7 +201,7 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
     let start = Instant::now();
     let mut finished = 0usize;
     let mut last_traj = String::new();
-    let results = reproduce::simulate(&resolved, o.threads, |traj, done, _t| {
+    let results = reproduce::simulate(&resolved, threads, |traj, done, _t| {
         if traj != last_traj {
             if !last_traj.is_empty() {
                 finished += resolved.scenario.run.runs;
@@ -160,16 +214,26 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
     .map_err(|e| Failure::Runtime(e.to_string()))?;
     let sim = start.elapsed();
     bar.finish_and_clear();
-    let out = reproduce::write(&resolved, &results, &o.out, !o.no_plots, o.threads)
-        .map_err(|e: ReproduceError| Failure::Runtime(e.to_string()))?;
-    eprintln!(
+    let out = reproduce::write(
+        &resolved,
+        &results,
+        &o.out,
+        replace_policy(o.force),
+        !o.no_plots,
+        threads,
+    )
+    .map_err(|e| match e {
+        ReproduceError::Output(e) => output_failure(e),
+        other => Failure::Runtime(other.to_string()),
+    })?;
+    note(&format!(
         "{} runs x {} trajectories in {:.2} s (simulation {:.2} s); results in {}",
         resolved.scenario.run.runs,
         resolved.trajectories.len(),
         start.elapsed().as_secs_f64(),
         sim.as_secs_f64(),
         out.display()
-    );
+    ));
     Ok(())
 }
 
@@ -197,22 +261,23 @@ fn gains(time_constant: Option<f64>, order: u8, poles: Option<Vec<String>>) -> R
             ));
         }
     };
-    println!("K1 = {:.9}", g.k1);
-    println!("K2 = {:.9}", g.k2);
-    println!("K3 = {:.9}", g.k3);
+    let poles = g.poles().map_err(|e| Failure::Usage(e.to_string()))?;
     let coeffs: Vec<String> = g
         .characteristic_polynomial()
         .iter()
         .map(|c| format!("{c:.9}"))
         .collect();
-    println!(
-        "characteristic polynomial (highest power first): [{}]",
+    let mut text = format!(
+        "K1 = {:.9}\nK2 = {:.9}\nK3 = {:.9}\ncharacteristic polynomial (highest power first): [{}]\n",
+        g.k1,
+        g.k2,
+        g.k3,
         coeffs.join(", ")
     );
-    for p in g.poles() {
-        println!("pole {:+.6} {:+.6}i", p.re, p.im);
+    for p in poles {
+        text.push_str(&format!("pole {:+.6} {:+.6}i\n", p.re, p.im));
     }
-    Ok(())
+    emit(&text)
 }
 
 fn observability(
@@ -220,6 +285,7 @@ fn observability(
     heights: &[f64],
     window: f64,
     out: Option<PathBuf>,
+    force: bool,
 ) -> Result<(), Failure> {
     use kestrel_vertical::observability::{Config, report, text};
     let sc = match scenario {
@@ -241,12 +307,15 @@ fn observability(
             "--window must be a finite number > 0".into(),
         ));
     }
+    if let Some(dir) = &out {
+        preflight(dir, force)?;
+    }
     let rep = report(&resolved, heights, window).map_err(|e| Failure::Usage(e.to_string()))?;
     let txt = text(&rep);
-    print!("{txt}");
+    emit(&txt)?;
     if let Some(dir) = out {
-        let staging = kestrel_sim::output::Staging::begin(&dir)
-            .map_err(|e| Failure::Runtime(e.to_string()))?;
+        let staging = kestrel_sim::output::Staging::begin(&dir, replace_policy(force))
+            .map_err(output_failure)?;
         let json =
             serde_json::to_string_pretty(&rep).map_err(|e| Failure::Runtime(e.to_string()))?;
         staging
@@ -285,10 +354,8 @@ fn observability(
             )
             .map_err(|e| Failure::Runtime(e.to_string()))?;
         }
-        let p = staging
-            .commit()
-            .map_err(|e| Failure::Runtime(e.to_string()))?;
-        eprintln!("observability report in {}", p.display());
+        let p = staging.commit().map_err(output_failure)?;
+        note(&format!("observability report in {}", p.display()));
     }
     Ok(())
 }
@@ -314,20 +381,18 @@ fn main() -> ExitCode {
             heights,
             window,
             out,
-        } => observability(scenario, &heights, window, out),
-        Command::Scenario => {
-            print!("{}", kestrel_vertical::scenario::PAPER_TOML);
-            Ok(())
-        }
+            force,
+        } => observability(scenario, &heights, window, out, force),
+        Command::Scenario => emit(kestrel_vertical::scenario::PAPER_TOML),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) | Err(Failure::BrokenPipe) => ExitCode::SUCCESS,
         Err(Failure::Usage(m)) => {
-            eprintln!("error: {m}");
+            note(&format!("error: {m}"));
             ExitCode::from(2)
         }
         Err(Failure::Runtime(m)) => {
-            eprintln!("error: {m}");
+            note(&format!("error: {m}"));
             ExitCode::from(1)
         }
     }

@@ -13,7 +13,7 @@
 //! `K3 = 1/T³`; for `T = 5 s`: `0.6, 0.120003, 0.008`, the paper's values. Arbitrary poles `p_i`
 //! give `K1 = -Σ p_i`, `K2 = Σ_{i<j} p_i p_j + 2ω_s²`, `K3 = -Π p_i`.
 
-use nalgebra::{Complex, Matrix2, Matrix3};
+use nalgebra::{Complex, Matrix2, Matrix3, Schur};
 
 use crate::constants::SCHULER_W2;
 use crate::error::InsError;
@@ -52,6 +52,11 @@ fn finite_positive(name: &'static str, v: f64) -> Result<f64, InsError> {
 
 impl LoopGains {
     /// Gains given directly (all finite; the loop must be stable: checked via its poles).
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] for a non-finite gain, [`InsError::UnstableLoop`] for a
+    /// loop that is not stable ([`LoopGains::is_stable`]).
     pub fn new(k1: f64, k2: f64, k3: f64) -> Result<Self, InsError> {
         let g = Self { k1, k2, k3 };
         if ![k1, k2, k3].iter().all(|v| v.is_finite()) {
@@ -60,16 +65,21 @@ impl LoopGains {
                 reason: "must be finite",
             });
         }
-        if g.poles().iter().any(|p| p.re >= 0.0) {
+        if !g.is_stable() {
             return Err(InsError::UnstableLoop { k1, k2, k3 });
         }
         Ok(g)
     }
 
     /// Gains placing every root at `-1/T` for the given loop order.
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] naming `time_constant` if `T` is not finite and
+    /// positive, or so small that a gain (`1/T³` for the third-order loop) overflows.
     pub fn from_time_constant(order: LoopOrder, t: f64) -> Result<Self, InsError> {
         let t = finite_positive("time_constant", t)?;
-        Ok(match order {
+        let g = match order {
             LoopOrder::Third => Self {
                 k1: 3.0 / t,
                 k2: 3.0 / (t * t) + 2.0 * SCHULER_W2,
@@ -80,11 +90,24 @@ impl LoopGains {
                 k2: 1.0 / (t * t) + 2.0 * SCHULER_W2,
                 k3: 0.0,
             },
-        })
+        };
+        if ![g.k1, g.k2, g.k3].iter().all(|v| v.is_finite()) {
+            return Err(InsError::InvalidParameter {
+                name: "time_constant",
+                reason: "is so small that the gains overflow",
+            });
+        }
+        Ok(g)
     }
 
     /// Gains from the closed-loop poles (2 for a second-order, 3 for a third-order loop).
     /// Complex poles must come in conjugate pairs; all must lie in the open left half plane.
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] naming `poles` for non-finite poles, poles outside the
+    /// left half plane, the wrong count, unpaired complex poles, or poles so large that a
+    /// gain overflows.
     pub fn from_poles(poles: &[Complex<f64>]) -> Result<Self, InsError> {
         if !poles.iter().all(|p| p.re.is_finite() && p.im.is_finite()) {
             return Err(InsError::InvalidParameter {
@@ -112,6 +135,15 @@ impl LoopGains {
                 });
             }
         };
+        if ![c2, c1, c0]
+            .iter()
+            .all(|c| c.re.is_finite() && c.im.is_finite())
+        {
+            return Err(InsError::InvalidParameter {
+                name: "poles",
+                reason: "are so large that the gains overflow",
+            });
+        }
         let scale = poles.iter().map(|p| p.norm()).fold(1.0, f64::max).powi(3);
         if [c2, c1, c0].iter().any(|c| c.im.abs() > 1e-12 * scale) {
             return Err(InsError::InvalidParameter {
@@ -152,29 +184,108 @@ impl LoopGains {
         }
     }
 
-    /// Closed-loop poles: eigenvalues of the loop's error-dynamics matrix.
-    pub fn poles(&self) -> Vec<Complex<f64>> {
-        let w2 = 2.0 * SCHULER_W2;
+    /// Whether the loop is stable, by the Routh-Hurwitz criterion on its characteristic
+    /// polynomial `s³ + a s² + b s + c` (`a > 0`, `c > 0`, `a b > c`) or `s² + a s + b`
+    /// (`a > 0`, `b > 0`): exact in the coefficients, with no iteration to fail.
+    pub fn is_stable(&self) -> bool {
+        let (a, b) = (self.k1, self.k2 - 2.0 * SCHULER_W2);
         match self.order() {
-            LoopOrder::Third => {
-                let a = Matrix3::new(
-                    -self.k1,
-                    1.0,
-                    0.0,
-                    w2 - self.k2,
-                    0.0,
-                    -1.0,
-                    self.k3,
-                    0.0,
-                    0.0,
-                );
-                a.complex_eigenvalues().iter().copied().collect()
+            LoopOrder::Third => a > 0.0 && self.k3 > 0.0 && a * b > self.k3,
+            LoopOrder::Second => a > 0.0 && b > 0.0,
+        }
+    }
+
+    /// Closed-loop poles: the roots of the characteristic polynomial, as the eigenvalues of
+    /// its companion matrix scaled to unit size (`s = σ t`, `σ` the largest of `|c_k|^{1/k}`),
+    /// by nalgebra's real Schur decomposition with a bounded number of QR iterations.
+    ///
+    /// The roots are then checked against the coefficients they must reproduce
+    /// (`Σ p_i = -c_1`, `Σ_{i<j} p_i p_j = c_2`, `Π p_i = -c_3`), to a componentwise relative
+    /// backward error: the roots returned are the exact roots of a polynomial whose every
+    /// coefficient is within `256 ε` of the loop's, up to the rounding of the check itself
+    /// (`256 ε` of the magnitudes it sums: `Σ |p_i|`, `Σ |p_i p_j|`, `Π |p_i|`). That holds for
+    /// any well-scaled loop, multiple roots included (their roots move by `ε^{1/k}`, their
+    /// coefficients do not). Gains of extreme dynamic range (a pole at `-1e300` next to poles
+    /// at `-1`, whose small roots the scaled companion matrix cannot resolve) fail the check
+    /// rather than return roots that are wrong.
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] naming `gains` if a gain is not finite, the iteration
+    /// does not converge, or the roots fail the check.
+    pub fn poles(&self) -> Result<Vec<Complex<f64>>, InsError> {
+        /// Francis QR converges in a few iterations per eigenvalue; a thousand means it will not.
+        const MAX_ITERATIONS: usize = 1000;
+        let failed = InsError::InvalidParameter {
+            name: "gains",
+            reason: "the loop's poles cannot be computed accurately (non-finite or extreme gains)",
+        };
+        let coeffs = self.characteristic_polynomial();
+        if !coeffs.iter().all(|v| v.is_finite()) {
+            return Err(failed);
+        }
+        let c = &coeffs[1..];
+        let sigma = c
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v.abs().powf(1.0 / (k + 1) as f64))
+            .fold(0.0, f64::max);
+        if !(sigma.is_finite() && sigma > 0.0) {
+            return Err(failed);
+        }
+        // Coefficients of t^n + Σ (c_k / σ^k) t^(n-k).
+        let scaled: Vec<f64> = c
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v / sigma.powi(k as i32 + 1))
+            .collect();
+        let roots: Vec<Complex<f64>> = match scaled.as_slice() {
+            [a, b, cc] => {
+                let m = Matrix3::new(-a, -b, -cc, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
+                Schur::try_new(m, f64::EPSILON, MAX_ITERATIONS)
+                    .ok_or(failed.clone())?
+                    .complex_eigenvalues()
+                    .iter()
+                    .map(|t| t * sigma)
+                    .collect()
             }
-            LoopOrder::Second => {
-                let a = Matrix2::new(-self.k1, 1.0, w2 - self.k2, 0.0);
-                a.complex_eigenvalues().iter().copied().collect()
+            [a, b] => {
+                let m = Matrix2::new(-a, -b, 1.0, 0.0);
+                Schur::try_new(m, f64::EPSILON, MAX_ITERATIONS)
+                    .ok_or(failed.clone())?
+                    .complex_eigenvalues()
+                    .iter()
+                    .map(|t| t * sigma)
+                    .collect()
+            }
+            _ => return Err(failed),
+        };
+        if !roots.iter().all(|p| p.re.is_finite() && p.im.is_finite()) {
+            return Err(failed);
+        }
+        // Elementary symmetric functions e_k of the roots, and the same of their magnitudes.
+        let mut e = vec![Complex::new(1.0, 0.0)];
+        let mut mag = vec![1.0];
+        for p in &roots {
+            let (prev, prev_mag) = (e.clone(), mag.clone());
+            e.push(Complex::new(0.0, 0.0));
+            mag.push(0.0);
+            for k in 1..e.len() {
+                e[k] = prev.get(k).copied().unwrap_or_default() + prev[k - 1] * p;
+                mag[k] = prev_mag.get(k).copied().unwrap_or(0.0) + prev_mag[k - 1] * p.norm();
             }
         }
+        let tol = 256.0 * f64::EPSILON;
+        for (k, ck) in c.iter().enumerate() {
+            // c_k = (-1)^k e_k.
+            let sign = if k % 2 == 0 { -1.0 } else { 1.0 };
+            let got = e[k + 1] * sign;
+            let allowed = tol * (ck.abs() + mag[k + 1]);
+            if !allowed.is_finite() || (got.re - ck).abs() > allowed || got.im.abs() > allowed {
+                return Err(failed);
+            }
+        }
+        Ok(roots)
     }
 }
 
@@ -191,7 +302,7 @@ mod tests {
         assert!((g.k3 - 0.008).abs() < 1e-15);
         // A triple root is ill-conditioned: perturbations of size ε move it by ε^{1/3} ≈ 6e-6
         // (relative to |p| = 0.2), so the computed poles lie within 1e-5 · 0.2 · 4 of -0.2.
-        for p in g.poles() {
+        for p in g.poles().unwrap() {
             assert!((p - Complex::new(-0.2, 0.0)).norm() < 8e-6, "{p}");
         }
     }
@@ -204,7 +315,7 @@ mod tests {
             Complex::new(-0.1, 0.0),
         ];
         let g = LoopGains::from_poles(&poles).unwrap();
-        let mut got = g.poles();
+        let mut got = g.poles().unwrap();
         got.sort_by(|a, b| (a.re, a.im).partial_cmp(&(b.re, b.im)).unwrap());
         let mut want = poles.to_vec();
         want.sort_by(|a, b| (a.re, a.im).partial_cmp(&(b.re, b.im)).unwrap());

@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use kestrel_sim::output::{OutputError, Staging, series_csv};
+use kestrel_sim::output::{OutputError, Replace, Staging, series_csv};
 use kestrel_sim::{Settings, SimError, Summary, plot};
 use rayon::prelude::*;
 
@@ -170,11 +170,18 @@ impl Piece<'_> {
     }
 }
 
-/// Writes every output into `out` (atomically), on `threads` worker threads (0: all cores).
+/// Writes every output into `out` (atomically, and only if `out` is kestrel's to replace:
+/// [`kestrel_sim::output::staging`]), on `threads` worker threads (0: all cores).
+///
+/// # Errors
+///
+/// [`ReproduceError::Output`] if `out` is refused or a file cannot be written (the target is
+/// then as it was), [`ReproduceError::ThreadPool`] if the pool cannot be built.
 pub fn write(
     resolved: &Resolved,
     results: &[TrajectoryResult],
     out: &Path,
+    replace: Replace,
     plots: bool,
     threads: usize,
 ) -> Result<PathBuf, ReproduceError> {
@@ -182,7 +189,7 @@ pub fn write(
         .num_threads(threads)
         .build()
         .map_err(|e| ReproduceError::ThreadPool(e.to_string()))?;
-    let staging = Staging::begin(out)?;
+    let staging = Staging::begin(out, replace)?;
     let claims = report::evaluate(results);
     let figures = staging.path().join("figures");
     if plots {
