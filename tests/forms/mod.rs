@@ -4,4 +4,5 @@ mod bad_input;
 mod conformance;
 mod grewal_andrews;
 mod overflow;
+mod priors;
 mod properties;

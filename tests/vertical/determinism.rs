@@ -80,10 +80,11 @@ fn written_outputs_are_the_same_with_any_thread_count() {
     let one = files(1);
     let three = files(3);
     let _ = std::fs::remove_dir_all(&base);
-    // 3 trajectories: a CSV each, 5 figures each as PNG and SVG, and the three summaries.
+    // 3 trajectories: a CSV each, 5 figures each as PNG and SVG, the three summaries and
+    // the marker that says kestrel wrote the directory.
     assert_eq!(
         one.len(),
-        3 + 3 * 5 * 2 + 3,
+        3 + 3 * 5 * 2 + 3 + 1,
         "{:?}",
         one.iter().map(|f| &f.0).collect::<Vec<_>>()
     );

@@ -253,10 +253,22 @@ pub struct Udu<T: Scalar, const N: usize> {
 /// Working from the last column back:
 /// `D_j = P_jj - Σ_{k>j} D_k U_jk²`, `U_ij = (P_ij - Σ_{k>j} D_k U_ik U_jk) / D_j` for `i < j`.
 ///
-/// A pivot within rounding of zero, `|D_j| <= N ε max_i P_ii`, is a rank decision: it is set to
-/// zero and column `j` of `U` to the unit vector (the factor of a PSD matrix with a null
-/// direction). A pivot below `-N ε max_i P_ii` means `P` is indefinite:
-/// [`CoreError::NegativePivot`]. Only the upper triangle of `P` is read.
+/// Rank decisions are made relative to each pivot's own scale, never to the largest diagonal:
+/// the computed `D_j` carries an absolute rounding error of at most `γ_N (P_jj + Σ D_k U_jk²)
+/// <= 2 γ_N P_jj` (for PSD `P` the subtracted sum is at most `P_jj`; Higham, *Accuracy and
+/// Stability of Numerical Algorithms*, §10.1 and §11.1), so a pivot with
+/// `|D_j| <= 2 (N + 1) ε P_jj` cannot be told from zero: it is set to zero and column `j` of `U`
+/// to the unit vector (the factor of a PSD matrix with a null direction). A pivot below
+/// `-2 (N + 1) ε P_jj` means `P` is indefinite: [`CoreError::NegativePivot`]. A diagonal `P`
+/// is therefore represented exactly, whatever the ratio of its variances, and any PSD `P`
+/// to rounding: `|U D U^T - P|_ij <= γ_{N+1} sqrt(P_ii P_jj)` to first order, because the rows
+/// of `U D^{1/2}` have norms `sqrt(P_ii)` (Higham, Theorem 10.3, for `L L^T`).
+/// Only the upper triangle of `P` is read.
+///
+/// # Errors
+///
+/// [`CoreError::NonFinite`] for a non-finite entry or factor (an overflow),
+/// [`CoreError::NegativePivot`] for an indefinite `P`.
 pub fn udu<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>) -> Result<Udu<T, N>, CoreError> {
     if !p.iter().all(|v| v.is_finite()) {
         return Err(CoreError::NonFinite {
@@ -265,16 +277,14 @@ pub fn udu<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>) -> Result<Udu<T, N>,
     }
     let mut u = SMatrix::<T, N, N>::identity();
     let mut d = SVector::<T, N>::zeros();
-    let max_diag = (0..N)
-        .map(|i| Float::abs(p[(i, i)]))
-        .fold(T::zero(), Float::max);
-    let tol = c::<T>(N.max(1) as f64) * eps::<T>() * max_diag;
+    let rel = c::<T>(2.0 * (N + 1) as f64) * eps::<T>();
     for j in (0..N).rev() {
         let mut dj = p[(j, j)];
         for k in j + 1..N {
             dj -= d[k] * u[(j, k)] * u[(j, k)];
         }
-        if dj < -tol {
+        let tol = rel * Float::abs(p[(j, j)]);
+        if dj < -tol || p[(j, j)] < T::zero() {
             return Err(CoreError::NegativePivot {
                 index: j,
                 value: to_f64(dj),
@@ -292,6 +302,11 @@ pub fn udu<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>) -> Result<Udu<T, N>,
             }
             u[(i, j)] = s / dj;
         }
+    }
+    if !(u.iter().all(|v| v.is_finite()) && d.iter().all(|v| v.is_finite())) {
+        return Err(CoreError::NonFinite {
+            what: "U D U^T factor (overflow)",
+        });
     }
     Ok(Udu { u, d })
 }

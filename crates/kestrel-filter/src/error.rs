@@ -43,6 +43,14 @@ pub enum FilterError {
         /// Its value.
         value: f64,
     },
+    /// A `U` factor given to `UdFilter::from_ud` is not unit upper triangular.
+    #[error("U[{row}, {column}] must be {} for a unit upper-triangular U", if row == column { "1" } else { "0" })]
+    NotUnitUpperTriangular {
+        /// Row of the offending entry.
+        row: usize,
+        /// Its column.
+        column: usize,
+    },
     /// A state index passed to `reset` is out of range.
     #[error("state index {index} is out of range for a {dimension}-state filter")]
     StateIndexOutOfRange {

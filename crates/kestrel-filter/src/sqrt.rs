@@ -48,6 +48,29 @@ impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
         })
     }
 
+    /// A filter from a square root the caller already has: any finite `S` with `P = S S^T`
+    /// (triangular or not; the next time update re-triangularises it). Nothing is
+    /// re-factorised: the filter carries exactly this `S`.
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::NonFinite`] for a non-finite state or factor.
+    pub fn from_sqrt(x: SVector<T, N>, s: SMatrix<T, N, N>) -> Result<Self, FilterError> {
+        if !all_finite(&x) {
+            return Err(FilterError::NonFinite {
+                what: "prior state",
+            });
+        }
+        if !all_finite(&s) {
+            return Err(FilterError::NonFinite { what: "S" });
+        }
+        Ok(Self {
+            x,
+            s,
+            last_rcond: None,
+        })
+    }
+
     /// The square-root factor `S` with `P = S S^T`.
     pub fn s(&self) -> &SMatrix<T, N, N> {
         &self.s

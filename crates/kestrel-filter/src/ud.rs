@@ -55,6 +55,45 @@ impl<T: Scalar, const N: usize> UdFilter<T, N> {
         })
     }
 
+    /// A filter from factors the caller already has: `P = U D U^T` with `U` unit upper
+    /// triangular (its strict lower triangle must be zero and its diagonal one) and
+    /// `D >= 0`, all finite. Nothing is re-factorised: the filter carries exactly these.
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::NonFinite`] for a non-finite state or factor,
+    /// [`FilterError::NotUnitUpperTriangular`] for a `U` of another shape,
+    /// [`FilterError::NonPositiveUdDiagonal`] for a negative `D_j`.
+    pub fn from_ud(
+        x: SVector<T, N>,
+        u: SMatrix<T, N, N>,
+        d: SVector<T, N>,
+    ) -> Result<Self, FilterError> {
+        if !all_finite(&x) {
+            return Err(FilterError::NonFinite {
+                what: "prior state",
+            });
+        }
+        if !(all_finite(&u) && all_finite(&d)) {
+            return Err(FilterError::NonFinite { what: "U or D" });
+        }
+        for j in 0..N {
+            for i in j..N {
+                let want = if i == j { T::one() } else { T::zero() };
+                if u[(i, j)] != want {
+                    return Err(FilterError::NotUnitUpperTriangular { row: i, column: j });
+                }
+            }
+        }
+        check_d(&d)?;
+        Ok(Self {
+            x,
+            u,
+            d,
+            last_rcond: None,
+        })
+    }
+
     /// The unit upper-triangular factor `U`.
     pub fn u(&self) -> &SMatrix<T, N, N> {
         &self.u
