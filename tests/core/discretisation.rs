@@ -1,8 +1,9 @@
 //! Discretisers against closed forms, each other and numerical quadrature.
 
+use kestrel::core::CoreError;
 use kestrel::core::linalg::{udu, udu_reconstruct};
 use kestrel::core::{ContinuousModel, Discretiser, FirstOrder, SpectralDensity, Taylor, VanLoan};
-use kestrel_testkit::reference::{BrownHwang, ConstantVelocity};
+use kestrel_testkit::reference::{BrownHwang, ConstantVelocity, StiffMarkov};
 use kestrel_testkit::strategies::spd;
 use nalgebra::{Matrix2, SMatrix, Vector1};
 use proptest::prelude::*;
@@ -17,18 +18,19 @@ fn van_loan_matches_constant_velocity_closed_form() {
             .discretise_model(&cv.model::<f64>(), &(), dt)
             .unwrap();
         let (phi, qd) = cv.closed_form(dt);
-        // Van Loan reports its own rounding estimate; the closed form is exact, so the observed
-        // difference must be within a small multiple of that estimate.
+        // Van Loan reports a bound on its own error; the closed form rounds each entry at
+        // most three times (dt³/3: two products and a division), so the observed difference
+        // is within the bound plus 4 ε.
         let e_phi = (d.step.phi() - phi).norm() / phi.norm();
         let e_qd = (d.step.qd() - qd).norm() / qd.norm();
         assert!(
-            e_phi <= 4.0 * d.error.phi,
-            "dt {dt}: {e_phi:e} vs estimate {:e}",
+            e_phi <= d.error.phi + 4.0 * EPS,
+            "dt {dt}: {e_phi:e} vs bound {:e}",
             d.error.phi
         );
         assert!(
-            e_qd <= 4.0 * d.error.qd,
-            "dt {dt}: {e_qd:e} vs estimate {:e}",
+            e_qd <= d.error.qd + 4.0 * EPS,
+            "dt {dt}: {e_qd:e} vs bound {:e}",
             d.error.qd
         );
     }
@@ -63,10 +65,16 @@ fn discretiser_error_estimates_track_the_true_error() {
         vl.error.qd
     );
     for order in 1..=9 {
-        let d = Taylor::new(order)
+        let d = match Taylor::new(order)
             .unwrap()
             .discretise_model(&m, &(), BrownHwang::DT)
-            .unwrap();
+        {
+            Ok(d) => d,
+            // Order 2 truncates Q_d to S Δt + (F S + S F^T) Δt²/2 = [[0, 0.02], [0.02, 0.4]]
+            // (S = diag(0, 4)): indefinite, refused rather than handed to a filter.
+            Err(CoreError::NegativePivot { what: "Q_d", .. }) if order == 2 => continue,
+            Err(e) => panic!("order {order}: {e}"),
+        };
         let e = (d.step.qd() - exact).norm() / exact.norm();
         // The estimate is the first omitted term times the geometric tail bound; for
         // ||FΔt|| = 0.1 the omitted terms fall by >= 10x each, so the truth lies within
@@ -189,7 +197,6 @@ proptest! {
 
 #[test]
 fn discretisers_reject_bad_input_with_typed_errors() {
-    use kestrel::core::CoreError;
     let m = ConstantVelocity { q: 1.0, r: 1.0 }.model::<f64>();
     for dt in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(matches!(
@@ -204,7 +211,7 @@ fn discretisers_reject_bad_input_with_typed_errors() {
     let full_bad = SpectralDensity::Full(nalgebra::Matrix1::new(-2.0));
     assert!(matches!(
         VanLoan.discretise(&m.f(&()), &m.g(&()), &full_bad, 0.1),
-        Err(CoreError::NotPositiveSemiDefinite { .. })
+        Err(CoreError::NegativePivot { what: "Q_c", .. })
     ));
     let asym = SpectralDensity::Full(Matrix2::new(1.0, 0.5, 0.0, 1.0));
     assert!(matches!(
@@ -216,4 +223,89 @@ fn discretisers_reject_bad_input_with_typed_errors() {
         VanLoan.discretise(&m.f(&()), &m.g(&()), &inf, 0.1),
         Err(CoreError::NonFinite { .. })
     ));
+}
+
+/// The relative Frobenius error of the closed form itself (module doc of `StiffMarkov`):
+/// each entry within about 100 ε, so the matrix within 128 ε.
+const CLOSED_FORM_ERR: f64 = 128.0 * EPS;
+
+/// Checks Van Loan on the stiff model against its closed form: the reported bound covers the
+/// measured error (beyond the closed form's own rounding), the result is accurate where f64
+/// allows it, and `Q_d` is PSD.
+fn stiff_case(tau: f64, dt: f64) -> Result<(), String> {
+    let m = StiffMarkov { tau, q: 1.0 };
+    let d = VanLoan
+        .discretise_model(&m.model::<f64>(), &(), dt)
+        .map_err(|e| format!("τ {tau:e}, dt {dt:e}: {e}"))?;
+    let (phi, qd) = m.closed_form(dt);
+    let e_phi = (d.step.phi() - phi).norm() / phi.norm();
+    let e_qd = (d.step.qd() - qd).norm() / qd.norm();
+    let ctx = format!(
+        "τ {tau:e}, dt {dt:e}: Φ error {e_phi:e} (bound {:e}), Q_d error {e_qd:e} (bound {:e})",
+        d.error.phi, d.error.qd
+    );
+    if e_phi > d.error.phi + CLOSED_FORM_ERR || e_qd > d.error.qd + CLOSED_FORM_ERR {
+        return Err(format!("bound exceeded: {ctx}"));
+    }
+    // f64 allows far better than 1e-9 here (the bound grows like 2^s ε with s = log2 of
+    // ||F dt||, at most 2^17 ε for τ/dt >= 1e-4).
+    if e_phi > 1e-9 || e_qd > 1e-9 {
+        return Err(format!("inaccurate: {ctx}"));
+    }
+    // Every entry to the same accuracy relative to its own scale (Q_xb is the one that broke).
+    for i in 0..2 {
+        for j in 0..2 {
+            let scale = (qd[(i, i)] * qd[(j, j)]).sqrt();
+            if (d.step.qd()[(i, j)] - qd[(i, j)]).abs() > 1e-9 * scale {
+                return Err(format!("entry {i}{j}: {ctx}"));
+            }
+        }
+    }
+    if kestrel::core::linalg::min_eigenvalue(d.step.qd()) < 0.0 && udu(d.step.qd()).is_err() {
+        return Err(format!("indefinite Q_d: {ctx}"));
+    }
+    Ok(())
+}
+
+/// The cases that were wrong: τ = 3e-3, 2e-3, 1e-3 at dt = 0.1 (relative errors 2.3e-2, 1e6 and
+/// entries of -2.4e21 before the pair was doubled instead of the block squared).
+#[test]
+fn van_loan_is_accurate_on_stiff_models() {
+    for tau in [3e-3, 2e-3, 1e-3, 1e-4, 1e-5] {
+        stiff_case(tau, 0.1).unwrap();
+    }
+}
+
+proptest! {
+    /// τ/dt from 1e-4 to 1e6: the bound holds and the result is accurate.
+    #[test]
+    fn van_loan_bound_holds_from_stiff_to_slow(ratio in -4.0f64..6.0, ldt in -2.0f64..1.0) {
+        let dt = 10f64.powf(ldt);
+        let tau = dt * 10f64.powf(ratio);
+        stiff_case(tau, dt).map_err(TestCaseError::fail)?;
+    }
+
+    /// In f32 the bound covers the error against the closed form of the same (rounded)
+    /// inputs, or the result is refused as inaccurate.
+    #[test]
+    fn van_loan_bound_holds_in_f32(ratio in -3.0f64..5.0) {
+        let dt = 0.1f32;
+        let tau = (f64::from(dt) * 10f64.powf(ratio)) as f32;
+        let m = StiffMarkov { tau: f64::from(tau), q: 1.0 };
+        match VanLoan.discretise_model(&m.model::<f32>(), &(), dt) {
+            Ok(d) => {
+                let (phi, qd) = m.closed_form(f64::from(dt));
+                let e_phi = (d.step.phi().map(f64::from) - phi).norm() / phi.norm();
+                let e_qd = (d.step.qd().map(f64::from) - qd).norm() / qd.norm();
+                // The f32 model's F entry -1/τ is rounded once (relative ε_f32/2), which moves
+                // the exact answer by at most about (dt/τ) ε_f32 / 2 relative; the bound is
+                // for the inputs as rounded, so that is allowed on top.
+                let input = 0.5 * f64::from(f32::EPSILON) * (1.0 + f64::from(dt) / f64::from(tau));
+                prop_assert!(e_phi <= f64::from(d.error.phi) + input + CLOSED_FORM_ERR, "Φ {e_phi:e} > {:e}", d.error.phi);
+                prop_assert!(e_qd <= f64::from(d.error.qd) + input + CLOSED_FORM_ERR, "Q_d {e_qd:e} > {:e}", d.error.qd);
+            }
+            Err(kestrel::core::CoreError::Inaccurate { .. }) => {}
+            Err(e) => return Err(TestCaseError::fail(format!("τ {tau:e}: {e}"))),
+        }
+    }
 }

@@ -13,7 +13,8 @@
 //! - [`VanLoan`] (exact up to rounding): `M = [[-F, G Q_c G^T], [0, F^T]] Δt`,
 //!   `exp(M) = [[·, Φ^{-1} Q_d], [0, Φ^T]]`, so `Φ = (E_22)^T`, `Q_d = Φ E_12`.
 //!   Van Loan (1978), *Computing integrals involving the matrix exponential*, IEEE TAC 23(3).
-//!   The matrix exponential is nalgebra's scaling-and-squaring Padé (Higham 2005).
+//!   Evaluated at `Δt / 2^s` (scaling as in Higham 2005) and doubled back as the pair
+//!   `(Φ, Q_d)`, so stiff models keep their accuracy; its error estimate is a bound.
 //! - [`Taylor`] of order `p`: `Φ ≈ Σ_{k=0}^{p} (FΔt)^k / k!` and, from the Lyapunov ODE
 //!   `dQ/dt = F Q + Q F^T + G Q_c G^T`, `Q_d ≈ Σ_{k=0}^{p-1} Δt^{k+1}/(k+1)! L^k(G Q_c G^T)`
 //!   with `L(X) = F X + X F^T`. Its error estimate is the first omitted term, scaled by the
@@ -23,7 +24,7 @@
 //!
 //! See `docs/discretisation.md` for the derivations and when each is adequate.
 
-use nalgebra::{DMatrix, SMatrix};
+use nalgebra::SMatrix;
 use num_traits::Float;
 
 use crate::error::CoreError;
@@ -98,9 +99,58 @@ fn validate<T: Scalar, const N: usize, const W: usize>(
     Ok(g * q * g.transpose())
 }
 
-/// Exact discretisation by Van Loan's block matrix exponential.
+/// Exact discretisation by Van Loan's block matrix exponential, evaluated at a scaled step
+/// and carried to `Δt` by doubling the pair `(Φ, Q_d)`, with a rigorous first-order bound on
+/// its own error.
+///
+/// ## Algorithm
+///
+/// With `X = [[-F, G Q_c G^T], [0, F^T]] h` and `exp(X) = [[·, E12], [0, E22]]` (Van Loan
+/// 1978), `Φ(h) = E22^T` and `Q_d(h) = Φ(h) E12`. The step is scaled as in Higham's
+/// scaling-and-squaring (Higham 2005, *SIAM J. Matrix Anal. Appl.* 26(4)): `h = Δt / 2^s`
+/// with the smallest `s` that makes `||X||_F <= 1/2`, and `exp(X)` at that step is a Taylor
+/// series in block form (`P_k = B^k / k!`, `T_k = (A T_{k-1} + Q P_{k-1}) / k`, `A = -F h`,
+/// `B = F^T h`, `Q = G Q_c G^T h`), summed until the terms fall below `ε/16` (14 terms in
+/// `f64`, 8 in `f32`). Instead of squaring the block exponential — whose `exp(-F Δt)` block
+/// grows like `e^{||F|| Δt}` for a stiff stable model, so that `Q_d = Φ E12` cancels
+/// catastrophically — the *pair* is doubled `s` times:
+///
+/// ```text
+///   Φ(2h) = Φ(h) Φ(h),     Q_d(2h) = Φ(h) Q_d(h) Φ(h)^T + Q_d(h)
+/// ```
+///
+/// (the semigroup property of the integral), a sum of PSD terms with no cancellation.
+///
+/// ## Error bound
+///
+/// Alongside, error bounds are carried through every operation from the computed values: in
+/// the Taylor part as Frobenius norms (the tails, and the rounding of each product,
+/// `||fl(A B) - A B||_F <= γ_N ||A||_2 ||B||_F`, Higham, *Accuracy and Stability of Numerical
+/// Algorithms*, §3.5, with `||A||_2 <= ρ(A) = sqrt(||A||_1 ||A||_∞)`), then through the
+/// doublings entry by entry (`|fl(A B) - A B| <= γ_N |A| |B|`), which follows the structure of
+/// `Φ` where a norm bound would grow like `||Φ||` per doubling. The reported
+/// [`ErrorEstimate`] is the bound's Frobenius norm over the result's: a bound to first order
+/// in `ε`, not an estimate of the order of magnitude. A result whose bound
+/// exceeds `sqrt(ε)` (half the digits) is refused with [`CoreError::Inaccurate`]; a `Φ` or
+/// `Q_d` that overflows with [`CoreError::NonFinite`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct VanLoan;
+
+/// `sqrt(||A||_1 ||A||_∞)`, an upper bound on `||A||_2` (and on `|| |A| ||_2`).
+fn rho<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
+    let mut n1 = T::zero();
+    let mut ninf = T::zero();
+    for j in 0..N {
+        let (mut col, mut row) = (T::zero(), T::zero());
+        for i in 0..N {
+            col += Float::abs(a[(i, j)]);
+            row += Float::abs(a[(j, i)]);
+        }
+        n1 = Float::max(n1, col);
+        ninf = Float::max(ninf, row);
+    }
+    Float::sqrt(n1 * ninf)
+}
 
 impl<T: Scalar> Discretiser<T> for VanLoan {
     fn discretise<const N: usize, const W: usize>(
@@ -111,39 +161,125 @@ impl<T: Scalar> Discretiser<T> for VanLoan {
         dt: T,
     ) -> Result<Discretised<T, N>, CoreError> {
         let gqg = validate(f, g, qc, dt)?;
-        let mut m = DMatrix::<T>::zeros(2 * N, 2 * N);
-        for i in 0..N {
-            for j in 0..N {
-                m[(i, j)] = -f[(i, j)] * dt;
-                m[(i, N + j)] = gqg[(i, j)] * dt;
-                m[(N + i, N + j)] = f[(j, i)] * dt;
-            }
+        let overflow = CoreError::NonFinite {
+            what: "exp(M dt) (overflow)",
+        };
+        let (one, half) = (T::one(), c::<T>(0.5));
+        let u = eps::<T>() * half;
+        let gamma = |n: usize| {
+            let nu = c::<T>(n as f64) * u;
+            nu / (one - nu)
+        };
+        let (a0, b0, q0) = (-(f * dt), f.transpose() * dt, gqg * dt);
+        let norm = Float::sqrt(a0.norm_squared() + b0.norm_squared() + q0.norm_squared());
+        if !norm.is_finite() {
+            return Err(overflow);
         }
-        let e = m.exp();
-        let mut phi = SMatrix::<T, N, N>::zeros();
-        let mut e12 = SMatrix::<T, N, N>::zeros();
-        for i in 0..N {
-            for j in 0..N {
-                phi[(i, j)] = e[(N + j, N + i)];
-                e12[(i, j)] = e[(i, N + j)];
-            }
+        // Scaling: h = Δt / 2^s with ||X||_F <= 1/2; the factor is an exact power of two.
+        let (mut s, mut x, mut scale) = (0usize, norm, one);
+        while x > half {
+            x *= half;
+            scale *= half;
+            s += 1;
         }
-        let qd_raw = phi * e12;
-        // Q_d is symmetric in exact arithmetic; Φ E_12 leaves rounding-level asymmetry, which we
-        // project out here (on the *input* noise, never on a filter's covariance).
-        let qd = (qd_raw + qd_raw.transpose()) * c::<T>(0.5);
-        if !phi.iter().chain(qd.iter()).all(|v| v.is_finite()) {
-            return Err(CoreError::NonFinite {
-                what: "exp(M dt) (overflow)",
+        if scale < <T as Float>::min_positive_value() {
+            return Err(CoreError::InvalidParameter {
+                name: "F dt",
+                reason: "too large to scale into the exponent range",
             });
         }
-        // Rounding estimate: scaling and squaring is backward stable to about ε per squaring,
-        // the forward relative error grows like ε (2N) (1 + ||M dt||_F) (Higham 2005, §3).
-        let mnorm = m.norm();
-        let est = eps::<T>() * c::<T>((2 * N) as f64) * (T::one() + mnorm);
+        let (a, b, q) = (a0 * scale, b0 * scale, q0 * scale);
+        let qn = q.norm();
+        // Taylor series of the blocks, with running error bounds (Frobenius).
+        let g_step = gamma(N + 2);
+        let (mut pk, mut tk) = (SMatrix::<T, N, N>::identity(), SMatrix::<T, N, N>::zeros());
+        let (mut e22, mut e12) = (pk, tk);
+        let (mut err_p, mut err_t) = (T::zero(), T::zero());
+        let (mut err22, mut err12) = (T::zero(), T::zero());
+        // x^k / k! bounds ||P_k||, and ||Q|| x^(k-1) / (k-1)! bounds ||T_k||.
+        let (mut k, mut xk) = (0usize, one);
+        let tiny = eps::<T>() / c::<T>(16.0);
+        while k < 64 {
+            k += 1;
+            let kt = c::<T>(k as f64);
+            let (p_prev, t_prev) = (pk, tk);
+            let (p_prev_n, t_prev_n) = (p_prev.norm(), t_prev.norm());
+            tk = (a * t_prev + q * p_prev) / kt;
+            pk = (p_prev * b) / kt;
+            err_t = (x * err_t + qn * err_p + g_step * (x * t_prev_n + qn * p_prev_n)) / kt;
+            err_p = (x * err_p + g_step * x * p_prev_n) / kt;
+            e22 += pk;
+            e12 += tk;
+            err22 += err_p + u * e22.norm();
+            err12 += err_t + u * e12.norm();
+            xk = xk * x / kt;
+            if xk <= tiny {
+                break;
+            }
+        }
+        // Tails: ||Σ_{j>m} P_j|| <= x^{m+1}/(m+1)! / (1 - x/(m+2)), and ||T_j|| <= ||Q|| x^{j-1}/(j-1)!.
+        let kt = c::<T>(k as f64);
+        let tail_p = xk * x / (kt + one) / (one - x / (kt + one + one));
+        let tail_t = qn * xk / (one - x / (kt + one));
+        let mut phi = e22.transpose();
+        let e0 = err22 + tail_p;
+        let r0 = rho(&phi);
+        let e12n = e12.norm();
+        let qd_raw = phi * e12;
+        let mut qd = (qd_raw + qd_raw.transpose()) * half;
+        let f0 = e0 * e12n + r0 * (err12 + tail_t) + (gamma(N) + u) * r0 * e12n;
+        // Doubling, with entrywise bounds `|ΔΦ| <= E`, `|ΔQ_d| <= F` (the Taylor part's
+        // Frobenius bounds bound every entry): `E ← |Φ| E + E |Φ| + γ_N |Φ| |Φ|`,
+        // `F ← |Φ| F |Φ|^T + F + E |Q_d| |Φ|^T + |Φ| |Q_d| E^T + γ_{2N+1} (|Φ| |Q_d| |Φ|^T + |Q_d|)`
+        // to first order (Higham §3.5: `|fl(A B) - A B| <= γ_n |A| |B|`). Entrywise bounds follow
+        // the structure of `Φ`; norm bounds would grow like `||Φ||` per doubling even where
+        // `Φ^k` does not (a shear's off-diagonal entry).
+        let mut e_m = SMatrix::<T, N, N>::repeat(e0);
+        let mut f_m = SMatrix::<T, N, N>::repeat(f0);
+        let (g_n, g_dbl) = (gamma(N), gamma(2 * N + 1));
+        for _ in 0..s {
+            let (ap, aq) = (phi.abs(), qd.abs());
+            let next_q = phi * qd * phi.transpose() + qd;
+            let apq = ap * aq;
+            f_m = ap * f_m * ap.transpose()
+                + f_m
+                + e_m * aq * ap.transpose()
+                + apq * e_m.transpose()
+                + (apq * ap.transpose() + aq) * g_dbl;
+            e_m = ap * e_m + e_m * ap + (ap * ap) * g_n;
+            qd = (next_q + next_q.transpose()) * half;
+            phi = phi * phi;
+        }
+        let (e, fq) = (e_m.norm(), f_m.norm());
+        if !phi.iter().chain(qd.iter()).all(|v| v.is_finite()) {
+            return Err(overflow);
+        }
+        let rel = |err: T, m: &SMatrix<T, N, N>| {
+            let n = m.norm();
+            if err == T::zero() {
+                T::zero()
+            } else if n > T::zero() {
+                err / n
+            } else {
+                <T as Float>::infinity()
+            }
+        };
+        let error = ErrorEstimate {
+            phi: rel(e, &phi),
+            qd: rel(fq, &qd),
+        };
+        let limit = Float::sqrt(eps::<T>());
+        let worst = Float::max(error.phi, error.qd);
+        if !(worst <= limit) {
+            return Err(CoreError::Inaccurate {
+                what: "Van Loan discretisation",
+                bound: to_f64(worst),
+                limit: to_f64(limit),
+            });
+        }
         Ok(Discretised {
             step: DiscreteStep::new(phi, qd)?,
-            error: ErrorEstimate { phi: est, qd: est },
+            error,
         })
     }
 }
@@ -293,10 +429,14 @@ mod tests {
         let q = SpectralDensity::Diagonal(Vector1::new(2.0));
         let exact = VanLoan.discretise(&f, &g, &q, 0.2).unwrap();
         for order in 1..6 {
-            let d = Taylor::new(order)
-                .unwrap()
-                .discretise(&f, &g, &q, 0.2)
-                .unwrap();
+            let d = match Taylor::new(order).unwrap().discretise(&f, &g, &q, 0.2) {
+                Ok(d) => d,
+                // Order 2 truncates Q_d to S Δt + (F S + S F^T) Δt²/2 = [[0, 0.04], [0.04, 0.368]]
+                // (S = G Q_c G^T = diag(0, 2)): a zero variance with a non-zero covariance, an
+                // indefinite matrix, which DiscreteStep refuses rather than hand to a filter.
+                Err(CoreError::NegativePivot { what: "Q_d", .. }) if order == 2 => continue,
+                Err(e) => panic!("order {order}: {e}"),
+            };
             let true_phi = (d.step.phi() - exact.step.phi()).norm() / exact.step.phi().norm();
             // The first omitted term dominates the remainder: the estimate is within a factor
             // of a few of the truth (not a bound on the exact value, an order of magnitude).

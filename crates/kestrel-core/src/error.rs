@@ -16,12 +16,12 @@ pub enum CoreError {
         /// Which input was non-finite.
         what: &'static str,
     },
-    /// A matrix that must be symmetric was not (relative asymmetry above tolerance).
-    #[error("{what} is not symmetric (relative asymmetry {asymmetry:e})")]
+    /// A matrix that must be symmetric was not (asymmetry above its rounding tolerance).
+    #[error("{what} is not symmetric (asymmetry {asymmetry:e} of the scale sqrt(A_ii A_jj))")]
     NotSymmetric {
         /// Which input.
         what: &'static str,
-        /// `||A - A^T||_F / ||A||_F`.
+        /// The largest `|A_ij - A_ji| / sqrt(|A_ii A_jj|)` (infinite where that scale is 0).
         asymmetry: f64,
     },
     /// A matrix that must be positive semi-definite has a negative eigenvalue beyond rounding.
@@ -32,13 +32,26 @@ pub enum CoreError {
         /// Its smallest eigenvalue.
         min_eigenvalue: f64,
     },
-    /// A UDU^T factorisation met a negative pivot: the matrix is not PSD.
-    #[error("UDU^T factorisation met a negative pivot {value:e} at index {index}")]
+    /// A UDU^T factorisation met a pivot below its rounding tolerance: the matrix is not
+    /// positive semi-definite.
+    #[error("{what} is not positive semi-definite: UDU^T pivot {index} is {value:e}")]
     NegativePivot {
+        /// Which matrix.
+        what: &'static str,
         /// Column index of the pivot.
         index: usize,
         /// The pivot value.
         value: f64,
+    },
+    /// A computation's own error bound exceeds what its result may carry.
+    #[error("{what} is inaccurate: error bound {bound:e} exceeds {limit:e}")]
+    Inaccurate {
+        /// Which computation.
+        what: &'static str,
+        /// Its relative error bound.
+        bound: f64,
+        /// The largest bound accepted.
+        limit: f64,
     },
     /// A parameter was outside its valid range.
     #[error("invalid parameter {name}: {reason}")]

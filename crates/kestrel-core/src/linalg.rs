@@ -18,7 +18,9 @@
 //!   largest entry, for the a-priori overflow bounds of the covariance form).
 //! - [`mahalanobis_sq`]: `e^T P^{-1} e` by one fused Cholesky factorisation and forward
 //!   substitution (the NEES of a Monte Carlo run, every epoch).
-//! - symmetric helpers: asymmetry, minimum eigenvalue, PSD check, reciprocal condition.
+//! - [`factor_psd`]: the one validation of a covariance-like input (finite, symmetric to
+//!   rounding, PSD by its `U D U^T` pivots) that every form shares.
+//! - symmetric helpers: asymmetry, minimum eigenvalue, reciprocal condition.
 
 use nalgebra::{SMatrix, SVector};
 use num_traits::Float;
@@ -210,35 +212,6 @@ pub fn rcond_symmetric<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
     }
 }
 
-/// Checks that `A` is finite, symmetric to rounding and positive semi-definite.
-///
-/// Tolerances: asymmetry up to `16 N ε` (what a product `Φ P Φ^T` of this size can leave), and a
-/// minimum eigenvalue down to `-N ε ||A||_F` (the backward error of the symmetric eigensolver).
-pub fn check_psd<T: Scalar, const N: usize>(
-    a: &SMatrix<T, N, N>,
-    what: &'static str,
-) -> Result<(), CoreError> {
-    if !a.iter().all(|v| v.is_finite()) {
-        return Err(CoreError::NonFinite { what });
-    }
-    let n = c::<T>(N.max(1) as f64);
-    let asym = asymmetry(a);
-    if asym > c::<T>(16.0) * n * eps::<T>() {
-        return Err(CoreError::NotSymmetric {
-            what,
-            asymmetry: to_f64(asym),
-        });
-    }
-    let lmin = min_eigenvalue(a);
-    if lmin < -(n * eps::<T>() * a.norm()) {
-        return Err(CoreError::NotPositiveSemiDefinite {
-            what,
-            min_eigenvalue: to_f64(lmin),
-        });
-    }
-    Ok(())
-}
-
 /// `U D U^T` factors of a symmetric PSD matrix.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Udu<T: Scalar, const N: usize> {
@@ -246,6 +219,21 @@ pub struct Udu<T: Scalar, const N: usize> {
     pub u: SMatrix<T, N, N>,
     /// Diagonal factor, `D_j >= 0`.
     pub d: SVector<T, N>,
+}
+
+impl<T: Scalar, const N: usize> Udu<T, N> {
+    /// `U D^{1/2}`, an upper-triangular square root of `U D U^T` (valid for a singular `D`,
+    /// unlike Cholesky).
+    pub fn sqrt(&self) -> SMatrix<T, N, N> {
+        let mut l = self.u;
+        for j in 0..N {
+            let s = Float::sqrt(self.d[j]);
+            for i in 0..=j {
+                l[(i, j)] *= s;
+            }
+        }
+        l
+    }
 }
 
 /// Factorises a symmetric PSD matrix as `P = U D U^T` (Bierman 1977, Appendix III.A).
@@ -270,10 +258,16 @@ pub struct Udu<T: Scalar, const N: usize> {
 /// [`CoreError::NonFinite`] for a non-finite entry or factor (an overflow),
 /// [`CoreError::NegativePivot`] for an indefinite `P`.
 pub fn udu<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>) -> Result<Udu<T, N>, CoreError> {
+    udu_of(p, "matrix to factorise")
+}
+
+/// [`udu`], with errors naming `what`.
+fn udu_of<T: Scalar, const N: usize>(
+    p: &SMatrix<T, N, N>,
+    what: &'static str,
+) -> Result<Udu<T, N>, CoreError> {
     if !p.iter().all(|v| v.is_finite()) {
-        return Err(CoreError::NonFinite {
-            what: "matrix to factorise",
-        });
+        return Err(CoreError::NonFinite { what });
     }
     let mut u = SMatrix::<T, N, N>::identity();
     let mut d = SVector::<T, N>::zeros();
@@ -286,6 +280,7 @@ pub fn udu<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>) -> Result<Udu<T, N>,
         let tol = rel * Float::abs(p[(j, j)]);
         if dj < -tol || p[(j, j)] < T::zero() {
             return Err(CoreError::NegativePivot {
+                what,
                 index: j,
                 value: to_f64(dj),
             });
@@ -304,11 +299,60 @@ pub fn udu<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>) -> Result<Udu<T, N>,
         }
     }
     if !(u.iter().all(|v| v.is_finite()) && d.iter().all(|v| v.is_finite())) {
-        return Err(CoreError::NonFinite {
-            what: "U D U^T factor (overflow)",
-        });
+        return Err(CoreError::NonFinite { what });
     }
     Ok(Udu { u, d })
+}
+
+/// Validates a covariance-like matrix once, for every form alike: finite, symmetric to
+/// rounding, positive semi-definite by [`udu`]'s pivots. Returns the symmetrised matrix
+/// `(A + A^T) / 2` (what every form then uses, so that they see one matrix) and its factors.
+///
+/// Symmetry tolerance: `|A_ij - A_ji| <= 4 N ε sqrt(|A_ii A_jj|)`. A matrix formed as
+/// `B D B^T` in floating point has `|fl(A)_ij - fl(A)_ji| <= 2 γ_N (|B| D |B|^T)_ij`, and
+/// `(|B| D |B|^T)_ij <= sqrt(A_ii A_jj)` by Cauchy-Schwarz (the diagonal of `|B| D |B|^T` is the
+/// diagonal of `A`); `4 N ε` is twice `2 γ_N`.
+///
+/// # Errors
+///
+/// [`CoreError::NonFinite`], [`CoreError::NotSymmetric`] or [`CoreError::NegativePivot`],
+/// each naming `what`.
+#[allow(clippy::type_complexity)]
+pub fn factor_psd<T: Scalar, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    what: &'static str,
+) -> Result<(SMatrix<T, N, N>, Udu<T, N>), CoreError> {
+    if !a.iter().all(|v| v.is_finite()) {
+        return Err(CoreError::NonFinite { what });
+    }
+    let tol = c::<T>(4.0 * N.max(1) as f64) * eps::<T>();
+    let mut worst = T::zero();
+    let mut sym = *a;
+    for j in 0..N {
+        for i in 0..j {
+            let d = Float::abs(a[(i, j)] - a[(j, i)]);
+            if d > T::zero() {
+                let scale = Float::sqrt(Float::abs(a[(i, i)])) * Float::sqrt(Float::abs(a[(j, j)]));
+                let ratio = if scale > T::zero() {
+                    d / scale
+                } else {
+                    <T as Float>::infinity()
+                };
+                worst = Float::max(worst, ratio);
+                let m = (a[(i, j)] + a[(j, i)]) * c::<T>(0.5);
+                sym[(i, j)] = m;
+                sym[(j, i)] = m;
+            }
+        }
+    }
+    if worst > tol {
+        return Err(CoreError::NotSymmetric {
+            what,
+            asymmetry: to_f64(worst),
+        });
+    }
+    let f = udu_of(&sym, what)?;
+    Ok((sym, f))
 }
 
 /// Reconstructs `U D U^T`.
@@ -626,20 +670,16 @@ fn householder_row<T: Scalar, const N: usize>(
     }
 }
 
-/// A lower-triangular or UDU-based square root `L` with `L L^T = P` for a symmetric PSD `P`
-/// (`L = U sqrt(D)`, upper-triangular; valid for singular `P`, unlike Cholesky).
+/// An upper-triangular square root `L = U D^{1/2}` with `L L^T = P` of a symmetric PSD `P`
+/// ([`udu`] then [`Udu::sqrt`]; valid for singular `P`, unlike Cholesky).
+///
+/// # Errors
+///
+/// As [`udu`].
 pub fn psd_sqrt<T: Scalar, const N: usize>(
     p: &SMatrix<T, N, N>,
 ) -> Result<SMatrix<T, N, N>, CoreError> {
-    let f = udu(p)?;
-    let mut l = f.u;
-    for j in 0..N {
-        let s = Float::sqrt(f.d[j]);
-        for i in 0..N {
-            l[(i, j)] *= s;
-        }
-    }
-    Ok(l)
+    Ok(udu(p)?.sqrt())
 }
 
 /// The squared Mahalanobis norm `e^T P^{-1} e` of `e` under a symmetric positive-definite `P`

@@ -23,7 +23,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::CoreError;
-use crate::linalg::{abs_sum, all_finite};
+use crate::linalg::{Udu, abs_sum, all_finite, factor_psd};
 use crate::scalar::{Scalar, c, eps};
 use num_traits::Float;
 
@@ -45,10 +45,13 @@ impl<T: Scalar, const W: usize> SpectralDensity<T, W> {
         }
     }
 
-    /// Checks finiteness, symmetry and positive semi-definiteness.
+    /// Checks finiteness, symmetry and positive semi-definiteness (a full density by
+    /// [`factor_psd`](crate::linalg::factor_psd), the same test every covariance input meets).
     ///
-    /// The PSD check allows a negative eigenvalue down to `-W ε ||Q||_F`, the backward error of
-    /// the symmetric eigensolver; anything more negative is a real indefiniteness.
+    /// # Errors
+    ///
+    /// [`CoreError::NonFinite`], [`CoreError::NotSymmetric`], [`CoreError::NegativePivot`] or,
+    /// for a negative diagonal density, [`CoreError::NotPositiveSemiDefinite`], naming `Q_c`.
     pub fn validate(&self) -> Result<(), CoreError> {
         match self {
             SpectralDensity::Diagonal(d) => {
@@ -63,7 +66,7 @@ impl<T: Scalar, const W: usize> SpectralDensity<T, W> {
                 }
                 Ok(())
             }
-            SpectralDensity::Full(m) => crate::linalg::check_psd(m, "Q_c"),
+            SpectralDensity::Full(m) => crate::linalg::factor_psd(m, "Q_c").map(|_| ()),
         }
     }
 }
@@ -111,55 +114,73 @@ pub trait MeasurementModel<T: Scalar, const N: usize, const M: usize> {
 
 /// A discrete-time linear step `x_{k+1} = Φ x_k + w_k`, `E[w_k w_k^T] = Q_d`.
 ///
-/// Built only through [`DiscreteStep::new`], which checks both matrices finite and records two
-/// magnitudes the covariance form's a-priori overflow bound needs on every predict:
-/// `||Φ||_∞ = max_i Σ_j |Φ_ij|` and `Σ_ij |Q_d,ij|` (a bound on the largest `|Q_d,ij|`).
-/// Storing them here computes them once per step instead of once per predict, and the fields
-/// are private so that they cannot disagree with the matrices.
+/// Built only through [`DiscreteStep::new`], which validates `Q_d` once, for every form alike
+/// ([`factor_psd`]: finite, symmetric to rounding, PSD by its `U_q D_q U_q^T` pivots), keeps the
+/// symmetrised `Q_d` and its factors (which the factored forms' time updates use, so that no
+/// predict re-factorises or re-checks it), and records two magnitudes the covariance form's
+/// a-priori overflow bound needs on every predict: `||Φ||_∞ = max_i Σ_j |Φ_ij|` and
+/// `Σ_ij |Q_d,ij|`. The fields are private so that they cannot disagree with the matrices.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DiscreteStep<T: Scalar, const N: usize> {
     phi: SMatrix<T, N, N>,
-    qd: SMatrix<T, N, N>,
+    noise: Noise<T, N>,
     phi_norm: T,
-    qd_abs_sum: T,
+}
+
+/// A validated process noise: `Q_d`, its factors and `Σ |Q_d|`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Noise<T: Scalar, const N: usize> {
+    qd: SMatrix<T, N, N>,
+    factor: Udu<T, N>,
+    abs_sum: T,
+}
+
+impl<T: Scalar, const N: usize> Noise<T, N> {
+    fn new(qd: &SMatrix<T, N, N>) -> Result<Self, CoreError> {
+        let (qd, factor) = factor_psd(qd, "Q_d")?;
+        Ok(Self {
+            qd,
+            factor,
+            abs_sum: abs_sum(&qd),
+        })
+    }
 }
 
 impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
-    /// Builds a step from `Φ` and `Q_d`, checking finiteness (the forms check nothing else
-    /// about `Q_d` than what their factorisation requires).
+    /// Builds a step from `Φ` and `Q_d`.
     ///
-    /// One pass over each matrix: the row sums of `|Φ|` and `Σ |Q_d|` are finite exactly when
-    /// the entries are, unless a sum of finite entries overflows, which the exact test then
-    /// tells apart.
+    /// # Errors
+    ///
+    /// [`CoreError::NonFinite`] naming `Phi` or `Q_d`; [`CoreError::NotSymmetric`] or
+    /// [`CoreError::NegativePivot`] naming `Q_d` (see [`factor_psd`] for the tolerances).
+    ///
+    /// ```
+    /// use kestrel_core::DiscreteStep;
+    /// use nalgebra::Matrix2;
+    ///
+    /// let step = DiscreteStep::new(Matrix2::new(1.0, 0.1, 0.0, 1.0), Matrix2::identity() * 1e-3)?;
+    /// assert_eq!(step.qd_factor().d[0], 1e-3);
+    /// // An indefinite Q_d is refused here, once, not by some forms at predict time.
+    /// assert!(DiscreteStep::new(Matrix2::identity(), -Matrix2::<f64>::identity()).is_err());
+    /// # Ok::<(), kestrel_core::CoreError>(())
+    /// ```
     pub fn new(phi: SMatrix<T, N, N>, qd: SMatrix<T, N, N>) -> Result<Self, CoreError> {
         let phi_norm = inf_norm(&phi).ok_or(CoreError::NonFinite { what: "Phi" })?;
-        let qd_abs_sum = abs_sum(&qd);
-        if !qd_abs_sum.is_finite() && !qd.iter().all(|v| v.is_finite()) {
-            return Err(CoreError::NonFinite { what: "Q_d" });
-        }
         Ok(Self {
             phi,
-            qd,
+            noise: Noise::new(&qd)?,
             phi_norm,
-            qd_abs_sum,
         })
     }
 
-    /// A step with magnitudes the caller has bounded: `phi_norm` finite and at least
-    /// `||Φ||_∞` (so `Φ` is finite), `qd_abs_sum` as [`DiscreteStep::new`] records it for the
-    /// same, finite, `Q_d`.
+    /// A step with a validated noise and a `phi_norm` the caller has bounded: finite and at
+    /// least `||Φ||_∞` (so `Φ` is finite).
     #[inline(always)]
-    fn with_magnitudes(
-        phi: SMatrix<T, N, N>,
-        qd: SMatrix<T, N, N>,
-        phi_norm: T,
-        qd_abs_sum: T,
-    ) -> Self {
+    fn with_noise(phi: SMatrix<T, N, N>, noise: Noise<T, N>, phi_norm: T) -> Self {
         Self {
             phi,
-            qd,
+            noise,
             phi_norm,
-            qd_abs_sum,
         }
     }
 
@@ -169,10 +190,16 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
         &self.phi
     }
 
-    /// The discrete process noise covariance `Q_d` (symmetric PSD).
+    /// The discrete process noise covariance `Q_d` (symmetric PSD, as validated).
     #[inline(always)]
     pub fn qd(&self) -> &SMatrix<T, N, N> {
-        &self.qd
+        &self.noise.qd
+    }
+
+    /// The factors `Q_d = U_q D_q U_q^T` (unit upper-triangular `U_q`, `D_q >= 0`).
+    #[inline(always)]
+    pub fn qd_factor(&self) -> &Udu<T, N> {
+        &self.noise.factor
     }
 
     /// `||Φ||_∞ = max_i Σ_j |Φ_ij|`, as computed, or an upper bound on it ([`AffineStep::at`]).
@@ -186,12 +213,12 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
     /// `Σ_ij |Q_d,ij|`, as computed (at least the largest `|Q_d,ij|`; `+∞` if it overflows).
     #[inline(always)]
     pub fn qd_abs_sum(&self) -> T {
-        self.qd_abs_sum
+        self.noise.abs_sum
     }
 
     /// The two matrices `(Φ, Q_d)`.
     pub fn into_parts(self) -> (SMatrix<T, N, N>, SMatrix<T, N, N>) {
-        (self.phi, self.qd)
+        (self.phi, self.noise.qd)
     }
 }
 
@@ -230,7 +257,12 @@ pub struct AffineStep<T: Scalar, const N: usize> {
 }
 
 impl<T: Scalar, const N: usize> AffineStep<T, N> {
-    /// The family `Φ0 + θ Φ1`, `Q_d`; errors if a matrix is not finite.
+    /// The family `Φ0 + θ Φ1`, `Q_d`.
+    ///
+    /// # Errors
+    ///
+    /// As [`DiscreteStep::new`] for `Φ0` and `Q_d`; [`CoreError::NonFinite`] naming `Phi` for
+    /// a non-finite `Φ1`.
     pub fn new(
         phi0: SMatrix<T, N, N>,
         phi1: SMatrix<T, N, N>,
@@ -261,7 +293,13 @@ impl<T: Scalar, const N: usize> AffineStep<T, N> {
         self.base.qd()
     }
 
-    /// The step at `θ`; errors if `Φ0 + θ Φ1` is not finite (a non-finite or huge `θ`).
+    /// The step at `θ`; its `Q_d` is the family's, validated once by [`AffineStep::new`].
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::NonFinite`] naming `Phi` if `Φ0 + θ Φ1` is not finite (a non-finite or
+    /// huge `θ`).
+    ///
     ///
     /// Its recorded `||Φ(θ)||_∞` is the bound `(c0 + |θ| c1) (1 + (2N + 8) ε)`, with `c0`, `c1`
     /// the recorded norms: each computed entry `fl(Φ0_ij + θ Φ1_ij)` is at most
@@ -276,16 +314,12 @@ impl<T: Scalar, const N: usize> AffineStep<T, N> {
         let phi = self.phi0 + self.phi1 * theta;
         let slack = T::one() + c::<T>((2 * N + 8) as f64) * eps::<T>();
         let norm = (self.base.phi_norm() + Float::abs(theta) * self.phi1_norm) * slack;
-        if norm.is_finite() {
-            Ok(DiscreteStep::with_magnitudes(
-                phi,
-                *self.base.qd(),
-                norm,
-                self.base.qd_abs_sum(),
-            ))
+        let norm = if norm.is_finite() {
+            norm
         } else {
-            DiscreteStep::new(phi, *self.base.qd())
-        }
+            inf_norm(&phi).ok_or(CoreError::NonFinite { what: "Phi" })?
+        };
+        Ok(DiscreteStep::with_noise(phi, self.base.noise, norm))
     }
 }
 

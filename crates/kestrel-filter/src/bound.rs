@@ -260,7 +260,8 @@ mod tests {
             let scale = [2.0, 20.0, 75.0][case % 3];
             let (x, p) = (wild::<N, 1>(&mut rng, scale), wild::<N, N>(&mut rng, scale));
             let phi = wild::<N, N>(&mut rng, scale);
-            let qd = wild::<N, N>(&mut rng, scale);
+            // A step's Q_d is validated PSD; a diagonal one of any magnitude is.
+            let qd = SMatrix::from_diagonal(&wild::<N, 1>(&mut rng, scale).abs());
             let step = DiscreteStep::new(phi, qd).unwrap();
             let b = tight(&x, &p).predict(&step);
             if b.proven() {

@@ -33,8 +33,9 @@ use crate::bound::Bounds;
 use crate::error::FilterError;
 use crate::innovation::{Gate, UpdateOutcome};
 use crate::traits::{
-    FormKind, Health, KalmanFilter, UpdateMode, batch_analysis, check_inputs, covariance_health,
-    inputs_or, linearise, passes, reset_states, sequential, sequential_innovation, validate_prior,
+    FormKind, Health, KalmanFilter, Prior, UpdateMode, batch_analysis, check_variance,
+    covariance_health, measurement, passes, reset_states, sequential, sequential_innovation,
+    validate_prior,
 };
 
 /// Which covariance update formula to use.
@@ -78,7 +79,7 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
         update: CovarianceUpdate,
         mode: UpdateMode,
     ) -> Result<Self, FilterError> {
-        validate_prior(&x, &p)?;
+        let Prior { x, p, .. } = validate_prior(&x, &p)?;
         Ok(Self {
             x,
             p,
@@ -147,7 +148,18 @@ pub(crate) fn joseph<T: Scalar, const N: usize, const M: usize>(
     b - (b * h.transpose()) * k.transpose() + (k * r) * k.transpose()
 }
 
-/// Scalar covariance update on a copy: returns the gain.
+/// The rounding error bound of `s = h^T (P h) + r` as the covariance form computes it:
+/// `|fl(s) - s| <= 2 γ_N |h|^T |P| |h| + u s`, within `(2N + 2) ε |h|^T |P| |h|` (Higham,
+/// *Accuracy and Stability of Numerical Algorithms*, §3.1, for the two inner products; the
+/// `u s` of the last addition cannot make `s` reach the bound alone).
+#[inline]
+fn s_rounding_bound<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>, h: &SVector<T, N>) -> T {
+    let ah = h.abs();
+    let w = ah.dot(&(p.abs() * ah));
+    kestrel_core::scalar::c::<T>((2 * N + 2) as f64) * kestrel_core::scalar::eps::<T>() * w
+}
+
+/// Scalar covariance update on a copy: returns the gain and `s`.
 fn scalar_update<T: Scalar, const N: usize>(
     p: &mut SMatrix<T, N, N>,
     h: &SVector<T, N>,
@@ -156,11 +168,7 @@ fn scalar_update<T: Scalar, const N: usize>(
 ) -> Result<(SVector<T, N>, T), FilterError> {
     let ph = *p * h;
     let s = h.dot(&ph) + r;
-    if !(s > T::zero() && s.is_finite()) {
-        return Err(FilterError::NotPositiveDefiniteInnovation {
-            min_eigenvalue: kestrel_core::scalar::to_f64(s),
-        });
-    }
+    check_variance(s, s_rounding_bound(p, h))?;
     let k = ph / s;
     match update {
         CovarianceUpdate::Conventional => {
@@ -213,18 +221,22 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
     where
         Mm: MeasurementModel<T, N, M> + ?Sized,
     {
-        let (h, r, residual) = linearise(model, op, &self.x, z);
+        let m = measurement(model, op, &self.x, z)?;
+        let (h, r) = (m.h, m.r);
         let pht = self.p * h.transpose();
         // The updated copies are built as new values (never `let mut p = self.p`, whose copy
         // the optimiser may turn into a `memcpy` call).
         let (x, p, inn, bounds) = match self.mode {
             UpdateMode::Batch => {
-                let (inn, accepted) = batch_analysis(residual, &h, &r, &pht, gate)?;
+                let (inn, accepted) = batch_analysis(&m, &pht, gate)?;
+                if M == 1 {
+                    // A scalar is the same computation in either mode: the same test.
+                    check_variance(
+                        inn.s[(0, 0)],
+                        s_rounding_bound(&self.p, &h.transpose().column(0).into_owned()),
+                    )?;
+                }
                 if !accepted {
-                    // The deferred input checks (see `batch_analysis`): a non-finite residual
-                    // fails every finite gate, and must be reported as an error, not as a
-                    // rejection.
-                    check_inputs(&inn.residual, &h, &r)?;
                     return Ok(UpdateOutcome::Rejected(inn));
                 }
                 let x = self.x + inn.gain * inn.residual;
@@ -243,10 +255,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
             UpdateMode::Sequential => {
                 let update = self.update;
                 let (mut x, mut p) = (self.x, self.p);
-                let seq = sequential(&mut x, &h, &r, &residual, |hi, ri| {
-                    scalar_update(&mut p, hi, ri, update)
-                })?;
-                let inn = sequential_innovation(residual, &h, &r, Some(&pht), seq);
+                let seq = sequential(&mut x, &m, |hi, ri| scalar_update(&mut p, hi, ri, update))?;
+                let inn = sequential_innovation(&m, Some(&pht), seq);
                 if !passes(gate, inn.nis) {
                     return Ok(UpdateOutcome::Rejected(inn));
                 }
@@ -254,15 +264,9 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
             }
         };
         let Some(bounds) = bounds.or_measure(&x, &p) else {
-            // The deferred input checks first (see `batch_analysis`).
-            return Err(inputs_or(
-                &inn.residual,
-                &h,
-                &r,
-                FilterError::NonFinite {
-                    what: "updated state or covariance",
-                },
-            ));
+            return Err(FilterError::NonFinite {
+                what: "updated state or covariance",
+            });
         };
         self.x = x;
         self.p = p;

@@ -51,6 +51,22 @@ pub enum FilterError {
         /// Its column.
         column: usize,
     },
+    /// A scalar update's innovation variance `s = h^T P h + r` was lost to rounding: its
+    /// computed value is not above the rounding error its form can make in it (derived from
+    /// the form's own factors), so no significant digit is left. Typical of a nearly noise-free
+    /// measurement of a direction the previous ones already fixed.
+    #[error(
+        "innovation variance {variance:e} is below its own rounding error bound {bound:e}: no significant digit left"
+    )]
+    InnovationVarianceLost {
+        /// The computed `s`.
+        variance: f64,
+        /// The bound on its rounding error.
+        bound: f64,
+    },
+    /// A measurement with no components (`M = 0`): there is nothing to update with.
+    #[error("a measurement must have at least one component (M = 0)")]
+    EmptyMeasurement,
     /// A state index passed to `reset` is out of range.
     #[error("state index {index} is out of range for a {dimension}-state filter")]
     StateIndexOutOfRange {

@@ -101,7 +101,7 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
     residual: &SVector<T, M>,
     s: &SMatrix<T, M, M>,
 ) -> Result<(SSolver<T, M>, T, T), FilterError> {
-    // The caller has checked `ν`, `H` and `R` (`traits::check_inputs`).
+    // The caller has checked `ν`, `H` and `R` (`traits::measurement`).
     if !all_finite(s) {
         return Err(FilterError::NonFinite {
             what: "innovation covariance S",
@@ -115,6 +115,9 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
             });
         }
         let nis = residual[0] * residual[0] / s0;
+        if !nis.is_finite() {
+            return Err(FilterError::NonFinite { what: "NIS" });
+        }
         return Ok((SSolver::Scalar(s0), nis, T::one()));
     }
     let ev = symmetric_eigenvalues(s);
@@ -136,17 +139,8 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
         min_eigenvalue: to_f64(lo),
     })?;
     let nis = residual.dot(&chol.solve(residual));
-    Ok((SSolver::Cholesky(chol), nis, rcond))
-}
-
-/// Cholesky factor `L` of `R = L L^T` for whitening vector measurements.
-pub(crate) fn whitening<T: Scalar, const M: usize>(
-    r: &SMatrix<T, M, M>,
-) -> Result<SMatrix<T, M, M>, FilterError> {
-    if !all_finite(r) {
-        return Err(FilterError::NonFinite { what: "R" });
+    if !nis.is_finite() {
+        return Err(FilterError::NonFinite { what: "NIS" });
     }
-    Cholesky::new(*r)
-        .map(|ch| ch.l())
-        .ok_or(FilterError::NotPositiveDefiniteR)
+    Ok((SSolver::Cholesky(chol), nis, rcond))
 }

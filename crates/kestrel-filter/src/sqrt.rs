@@ -16,8 +16,7 @@
 //! full (not triangular); the next time update re-triangularises it. References: Potter &
 //! Stern (1963); Verhaegen & Van Dooren, IEEE TAC 31(10), 1986; Grewal & Andrews §6.5.
 
-use kestrel_core::linalg::{all_finite, is_diagonal};
-use kestrel_core::linalg::{householder_lower, min_eigenvalue, psd_sqrt};
+use kestrel_core::linalg::{all_finite, householder_lower, min_eigenvalue};
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
 use num_traits::Float;
@@ -25,8 +24,8 @@ use num_traits::Float;
 use crate::error::FilterError;
 use crate::innovation::{Gate, UpdateOutcome};
 use crate::traits::{
-    FormKind, Health, KalmanFilter, linearise, passes, reset_states, sequential,
-    sequential_innovation, validate_prior,
+    FormKind, Health, KalmanFilter, Prior, check_variance, measurement, passes, reset_states,
+    sequential, sequential_innovation, validate_prior, variance_bound,
 };
 
 /// A Kalman filter in square-root covariance form.
@@ -40,10 +39,10 @@ pub struct SqrtFilter<T: Scalar, const N: usize> {
 impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
     /// A filter with prior `(x, P)`; a square root of `P` is taken once here.
     pub fn new(x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<Self, FilterError> {
-        validate_prior(&x, &p)?;
+        let Prior { x, factor, .. } = validate_prior(&x, &p)?;
         Ok(Self {
             x,
-            s: psd_sqrt(&p)?,
+            s: factor.sqrt(),
             last_rcond: None,
         })
     }
@@ -77,6 +76,11 @@ impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
     }
 }
 
+/// Potter's scalar update on a copy of `S`; returns the gain and `s = φ^T φ + r`.
+///
+/// Each computed `φ̂_j` (`φ = S^T h`) is within `γ g_j` of the exact one, `g = |S|^T |h|`,
+/// `γ = (N + 1) ε`; [`variance_bound`] with unit weights bounds the rounding of `φ^T φ` from
+/// that, and [`check_variance`] tests `s` against it.
 fn potter<T: Scalar, const N: usize>(
     s: &mut SMatrix<T, N, N>,
     h: &SVector<T, N>,
@@ -84,11 +88,8 @@ fn potter<T: Scalar, const N: usize>(
 ) -> Result<(SVector<T, N>, T), FilterError> {
     let phi = s.transpose() * h;
     let a_inv = phi.dot(&phi) + r;
-    if !(a_inv > T::zero() && a_inv.is_finite()) {
-        return Err(FilterError::NotPositiveDefiniteInnovation {
-            min_eigenvalue: kestrel_core::scalar::to_f64(a_inv),
-        });
-    }
+    let g = s.abs().transpose() * h.abs();
+    check_variance(a_inv, variance_bound(&SVector::repeat(T::one()), &phi, &g))?;
     let a = T::one() / a_inv;
     let gamma = a / (T::one() + Float::sqrt(a * r));
     let sphi = *s * phi;
@@ -103,30 +104,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
 
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
         let x = *step.phi() * self.x;
-        let diagonal_q = is_diagonal(step.qd());
-        let lq = if diagonal_q {
-            if let Some(i) = (0..N).find(|&i| {
-                step.qd()[(i, i)]
-                    .partial_cmp(&T::zero())
-                    .is_none_or(|o| o == std::cmp::Ordering::Less)
-            }) {
-                return Err(FilterError::Core(
-                    kestrel_core::CoreError::NotPositiveSemiDefinite {
-                        what: "Q_d",
-                        min_eigenvalue: kestrel_core::scalar::to_f64(step.qd()[(i, i)]),
-                    },
-                ));
-            }
-            SMatrix::<T, N, N>::from_fn(|i, j| {
-                if i == j {
-                    Float::sqrt(step.qd()[(i, i)])
-                } else {
-                    T::zero()
-                }
-            })
-        } else {
-            psd_sqrt(step.qd())?
-        };
+        // Q_d^{1/2} from the factors validated once when the step was built.
+        let lq = step.qd_factor().sqrt();
         let s = householder_lower(*step.phi() * self.s, lq);
         if !(all_finite(&x) && all_finite(&s)) {
             return Err(FilterError::NonFinite {
@@ -148,12 +127,13 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
     where
         Mm: MeasurementModel<T, N, M> + ?Sized,
     {
-        let (h, r, residual) = linearise(model, op, &self.x, z);
+        let m = measurement(model, op, &self.x, z)?;
+        let h = m.h;
         // P H^T = S (S^T H^T) for the byproduct S (for a scalar the Potter pass gives it).
         let pht = (M > 1).then(|| self.s * (self.s.transpose() * h.transpose()));
         let (mut x, mut s) = (self.x, self.s);
-        let seq = sequential(&mut x, &h, &r, &residual, |hi, ri| potter(&mut s, hi, ri))?;
-        let inn = sequential_innovation(residual, &h, &r, pht.as_ref(), seq);
+        let seq = sequential(&mut x, &m, |hi, ri| potter(&mut s, hi, ri))?;
+        let inn = sequential_innovation(&m, pht.as_ref(), seq);
         if !passes(gate, inn.nis) {
             return Ok(UpdateOutcome::Rejected(inn));
         }

@@ -1,13 +1,14 @@
 //! The one trait every numerical form implements, and the helpers the forms share.
 
-use kestrel_core::linalg::{all_finite, is_diagonal};
+use kestrel_core::linalg::{Udu, all_finite, factor_psd, is_diagonal, rcond_symmetric};
 use kestrel_core::linalg::{asymmetry, min_eigenvalue};
-use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
+use kestrel_core::scalar::{c, eps, to_f64};
+use kestrel_core::{CoreError, DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
+use num_traits::Float;
 
 use crate::error::FilterError;
-use crate::innovation::{Gate, Innovation, UpdateOutcome, analyse, whitening};
-use kestrel_core::linalg::rcond_symmetric;
+use crate::innovation::{Gate, Innovation, UpdateOutcome, analyse};
 
 /// Which numerical form carries the covariance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -105,18 +106,27 @@ pub trait KalmanFilter<T: Scalar, const N: usize> {
     fn health(&self) -> Health<T>;
 }
 
-/// Validates a prior `(x, P)`.
+/// A validated prior: the state, the symmetrised covariance and its `U D U^T` factors.
+pub(crate) struct Prior<T: Scalar, const N: usize> {
+    pub x: SVector<T, N>,
+    pub p: SMatrix<T, N, N>,
+    pub factor: Udu<T, N>,
+}
+
+/// Validates a prior `(x, P)` once, for every form alike: `x` finite and `P` through
+/// [`factor_psd`] (finite, symmetric to rounding, PSD by its pivots). Every form then starts
+/// from the same symmetrised `P` (or its factors), so they give one verdict on any prior.
 pub(crate) fn validate_prior<T: Scalar, const N: usize>(
     x: &SVector<T, N>,
     p: &SMatrix<T, N, N>,
-) -> Result<(), FilterError> {
+) -> Result<Prior<T, N>, FilterError> {
     if !all_finite(x) {
         return Err(FilterError::NonFinite {
             what: "prior state",
         });
     }
-    kestrel_core::linalg::check_psd(p, "prior covariance")?;
-    Ok(())
+    let (p, factor) = factor_psd(p, "prior covariance")?;
+    Ok(Prior { x: *x, p, factor })
 }
 
 /// Shared reset logic: checks the indices first (so an error changes nothing), then moves the
@@ -139,87 +149,95 @@ pub(crate) fn reset_states<T: Scalar, const N: usize>(
     Ok(correction)
 }
 
-/// The model linearised at the estimate: `(H(op), R(op), ν = residual(z, ẑ(x̂; op)))`.
+/// A measurement linearised at the estimate and validated, the start of every update.
+pub(crate) struct Measurement<T: Scalar, const N: usize, const M: usize> {
+    /// `H(op)`.
+    pub h: SMatrix<T, M, N>,
+    /// `R(op)`, symmetrised.
+    pub r: SMatrix<T, M, M>,
+    /// `ν = residual(z, ẑ(x̂; op))`.
+    pub residual: SVector<T, M>,
+    /// `None` for a diagonal `R` (its scalars are used as they are); otherwise the upper
+    /// triangular `L = U_R D_R^{1/2}` with `R = L L^T`, for whitening.
+    pub whitening: Option<SMatrix<T, M, M>>,
+}
+
+/// Linearises `model` at the estimate and validates what every form and mode needs, in this
+/// order (the first failure is the one reported): `M > 0`; the residual, `H` and `R` finite;
+/// `R` symmetric to rounding and positive definite by its `U D U^T` pivots
+/// ([`factor_psd`], every pivot `> 0`). One place, one verdict: every form in every mode
+/// accepts or refuses the same measurement.
 #[inline]
-#[allow(clippy::type_complexity)]
-pub(crate) fn linearise<T: Scalar, Mm, const N: usize, const M: usize>(
+pub(crate) fn measurement<T: Scalar, Mm, const N: usize, const M: usize>(
     model: &Mm,
     op: &Mm::Op,
     x: &SVector<T, N>,
     z: &SVector<T, M>,
-) -> (SMatrix<T, M, N>, SMatrix<T, M, M>, SVector<T, M>)
+) -> Result<Measurement<T, N, M>, FilterError>
 where
     Mm: MeasurementModel<T, N, M> + ?Sized,
 {
-    (
+    if M == 0 {
+        return Err(FilterError::EmptyMeasurement);
+    }
+    let (h, r, residual) = (
         model.h(op),
         model.r(op),
         model.residual(z, &model.predict(x, op)),
-    )
-}
-
-/// Checks the inputs every update shares.
-#[inline]
-pub(crate) fn check_inputs<T: Scalar, const N: usize, const M: usize>(
-    residual: &SVector<T, M>,
-    h: &SMatrix<T, M, N>,
-    r: &SMatrix<T, M, M>,
-) -> Result<(), FilterError> {
-    if !all_finite(residual) {
+    );
+    if !all_finite(&residual) {
         return Err(FilterError::NonFinite { what: "innovation" });
     }
-    if !all_finite(h) {
+    if !all_finite(&h) {
         return Err(FilterError::NonFinite { what: "H" });
     }
-    if !all_finite(r) {
+    if !all_finite(&r) {
         return Err(FilterError::NonFinite { what: "R" });
     }
-    Ok(())
-}
-
-/// The error a failed update reports: the first failing input check if there is one (inputs
-/// are reported before what they caused), else `err`.
-#[cold]
-pub(crate) fn inputs_or<T: Scalar, const N: usize, const M: usize>(
-    residual: &SVector<T, M>,
-    h: &SMatrix<T, M, N>,
-    r: &SMatrix<T, M, M>,
-    err: FilterError,
-) -> FilterError {
-    check_inputs(residual, h, r).err().unwrap_or(err)
+    if M == 1 || is_diagonal(&r) {
+        if (0..M).any(|i| r[(i, i)] <= T::zero()) {
+            return Err(FilterError::NotPositiveDefiniteR);
+        }
+        return Ok(Measurement {
+            h,
+            r,
+            residual,
+            whitening: None,
+        });
+    }
+    let (r, f) = factor_psd(&r, "R").map_err(|e| match e {
+        CoreError::NegativePivot { .. } => FilterError::NotPositiveDefiniteR,
+        other => FilterError::Core(other),
+    })?;
+    if f.d.iter().any(|d| *d <= T::zero()) {
+        return Err(FilterError::NotPositiveDefiniteR);
+    }
+    Ok(Measurement {
+        h,
+        r,
+        residual,
+        whitening: Some(f.sqrt()),
+    })
 }
 
 /// The batch pre-update analysis: `S = H P H^T + R`, its conditioning, NIS and gain.
 ///
 /// `pht = P⁻ H^T` is computed by the form from its own representation. Returns the
-/// byproducts and whether the gate passes. Refuses a numerically singular `S`.
-///
-/// The input checks ([`check_inputs`]) are *deferred*, not skipped: they run only on a path
-/// that is about to report a failure or a rejection ([`inputs_or`]), so that a bad input is
-/// still reported as itself, first. No bad input can reach a commit unreported, because in
-/// IEEE arithmetic a non-finite value poisons every sum it enters (`±∞ · 0 = NaN`,
-/// `∞ - ∞ = NaN`) and every entry of `H` and `R` enters `S`: each `H_mj` enters
-/// `(P H^T)_im = Σ_j P_ij H_mj` for every `i`, and `S = H (P H^T) + R` takes every entry of
-/// `P H^T` and of `R`. A finite `S` therefore proves `H` and `R` finite. The residual enters
-/// every entry of `x⁺ = x⁻ + K ν`, so the form's check that `x⁺` is finite proves `ν` finite.
-/// A non-finite `ν` makes the NIS NaN or `+∞`: a gate that rejects it checks the inputs before
-/// the rejection is returned, and one that passes it (a threshold of `+∞`) leaves it to the
-/// `x⁺` check.
+/// byproducts and whether the gate passes. Refuses a numerically singular `S` and a NIS that
+/// is not finite.
 #[inline]
 pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
-    residual: SVector<T, M>,
-    h: &SMatrix<T, M, N>,
-    r: &SMatrix<T, M, M>,
+    m: &Measurement<T, N, M>,
     pht: &SMatrix<T, N, M>,
     gate: Option<Gate<T>>,
 ) -> Result<(Innovation<T, N, M>, bool), FilterError> {
-    let s = h * pht + r;
-    let (solver, nis, rcond) = analyse(&residual, &s).map_err(|e| inputs_or(&residual, h, r, e))?;
+    let s = m.h * pht + m.r;
+    let (solver, nis, rcond) = analyse(&m.residual, &s)?;
     // K = P H^T S^{-1} = (S^{-1} H P)^T: solve, don't invert.
     let gain = solver.solve(&pht.transpose()).transpose();
     Ok((
         Innovation {
-            residual,
+            residual: m.residual,
             s,
             gain,
             nis,
@@ -235,6 +253,44 @@ pub(crate) fn passes<T: Scalar>(gate: Option<Gate<T>>, nis: T) -> bool {
     gate.is_none_or(|g| nis <= g.threshold)
 }
 
+/// The test every scalar update makes of its innovation variance: the computed
+/// `s = h^T P h + r` carries an absolute rounding error of at most `bound` (each form derives
+/// it from its own factors); if `s <= bound`, not one significant digit of `s` is left and the
+/// update would divide by rounding noise.
+#[inline]
+pub(crate) fn check_variance<T: Scalar>(s: T, bound: T) -> Result<(), FilterError> {
+    let max = <T as Float>::max_value();
+    if s > bound && s <= max {
+        Ok(())
+    } else if s.is_finite() && s > T::zero() {
+        Err(FilterError::InnovationVarianceLost {
+            variance: to_f64(s),
+            bound: to_f64(bound),
+        })
+    } else {
+        Err(FilterError::NotPositiveDefiniteInnovation {
+            min_eigenvalue: to_f64(s),
+        })
+    }
+}
+
+/// The rounding bound of `Σ_j w_j f̂_j²` given `|f̂_j - f_j| <= γ g_j`, `γ = (N + 1) ε`:
+/// `Σ_j w_j (2 γ |f̂_j| g_j + 3 γ² g_j² + γ f̂_j²)` (the UD form's Bierman update weighs by `D`,
+/// the square-root form's Potter update uses unit weights).
+#[inline]
+pub(crate) fn variance_bound<T: Scalar, const N: usize>(
+    w: &SVector<T, N>,
+    f: &SVector<T, N>,
+    g: &SVector<T, N>,
+) -> T {
+    let gamma = c::<T>((N + 1) as f64) * eps::<T>();
+    let three = c::<T>(3.0);
+    (0..N).fold(T::zero(), |acc, j| {
+        let (fj, gj) = (Float::abs(f[j]), g[j]);
+        acc + w[j] * gamma * (fj * (gj + gj) + three * gamma * gj * gj + fj * fj)
+    })
+}
+
 /// What a sequential pass produces besides the updated copies.
 pub(crate) struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
     /// The effective gain `K` with `x⁺ = x⁻ + K ν` (equals `P H^T S^{-1}` in exact arithmetic).
@@ -248,50 +304,40 @@ pub(crate) struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
 
 /// Sequential processing of a vector measurement as `M` scalar updates, on the caller's copies.
 ///
-/// `R` is whitened first (`R = L L^T`; `H ← L^{-1} H`, `ν ← L^{-1} ν`, `r_i = 1`) unless it is
-/// already diagonal. For a linear(ised) model the `i`-th scalar residual is corrected for the
-/// state change the previous scalars made: `ν̃_i = ν_i - h_i^T (x - x⁻)`; the result equals the
-/// batch update in exact arithmetic, but never needs the `M x M` `S` to be well conditioned:
-/// each scalar has `s_i = h_i^T P h_i + r_i >= r_i > 0`.
+/// A non-diagonal `R` is whitened first (`R = L L^T`, `L` from [`measurement`];
+/// `H ← L^{-1} H`, `ν ← L^{-1} ν`, `r_i = 1`). For a linear(ised) model the `i`-th scalar
+/// residual is corrected for the state change the previous scalars made:
+/// `ν̃_i = ν_i - h_i^T (x - x⁻)`; the result equals the batch update in exact arithmetic, but
+/// never needs the `M x M` `S` to be well conditioned: each scalar has
+/// `s_i = h_i^T P h_i + r_i >= r_i > 0`.
 ///
-/// `scalar(h_i, r_i)` updates the form's factor copy and returns `(k_i, s_i)`.
+/// `scalar(h_i, r_i)` updates the form's factor copy and returns `(k_i, s_i)`, having checked
+/// `s_i` ([`check_variance`]).
 ///
 /// The effective gain: `δ_i = (I - k_i h_i^T) δ_{i-1} + k_i ν̃_i`, so `δ_M = G ν_w` with
 /// `G ← (I - k_i h_i^T) G`, column `i` of `G` set to `k_i`; `K = G L^{-1}`.
 #[inline]
 pub(crate) fn sequential<T: Scalar, const N: usize, const M: usize, F>(
     x: &mut SVector<T, N>,
-    h: &SMatrix<T, M, N>,
-    r: &SMatrix<T, M, M>,
-    residual: &SVector<T, M>,
+    m: &Measurement<T, N, M>,
     mut scalar: F,
 ) -> Result<SequentialResult<T, N, M>, FilterError>
 where
     F: FnMut(&SVector<T, N>, T) -> Result<(SVector<T, N>, T), FilterError>,
 {
-    check_inputs(residual, h, r)?;
-    let diagonal = is_diagonal(r);
-    let (hw, nuw, rw, l) = if diagonal {
-        for i in 0..M {
-            if r[(i, i)] <= T::zero() {
-                return Err(FilterError::NotPositiveDefiniteR);
-            }
-        }
-        (
-            *h,
-            *residual,
-            SVector::<T, M>::from_fn(|i, _| r[(i, i)]),
-            None,
-        )
-    } else {
-        let l = whitening(r)?;
-        let hw = l
-            .solve_lower_triangular(h)
-            .ok_or(FilterError::NotPositiveDefiniteR)?;
-        let nuw = l
-            .solve_lower_triangular(residual)
-            .ok_or(FilterError::NotPositiveDefiniteR)?;
-        (hw, nuw, SVector::<T, M>::repeat(T::one()), Some(l))
+    let (hw, nuw, rw) = match &m.whitening {
+        None => (
+            m.h,
+            m.residual,
+            SVector::<T, M>::from_fn(|i, _| m.r[(i, i)]),
+        ),
+        Some(l) => (
+            l.solve_upper_triangular(&m.h)
+                .ok_or(FilterError::NotPositiveDefiniteR)?,
+            l.solve_upper_triangular(&m.residual)
+                .ok_or(FilterError::NotPositiveDefiniteR)?,
+            SVector::<T, M>::repeat(T::one()),
+        ),
     };
     let x0 = *x;
     let mut g = SMatrix::<T, N, M>::zeros();
@@ -316,17 +362,20 @@ where
         }
         g.set_column(i, &k);
     }
+    if !nis.is_finite() {
+        return Err(FilterError::NonFinite { what: "NIS" });
+    }
     if !all_finite(x) {
         return Err(FilterError::NonFinite {
             what: "updated state",
         });
     }
-    let gain = match l {
+    let gain = match &m.whitening {
         None => g,
         // K = G L^{-1}  <=>  L^T K^T = G^T.
         Some(l) => l
             .transpose()
-            .solve_upper_triangular(&g.transpose())
+            .solve_lower_triangular(&g.transpose())
             .ok_or(FilterError::NotPositiveDefiniteR)?
             .transpose(),
     };
@@ -337,18 +386,16 @@ where
 /// `None` for a scalar measurement, where it is `K s` from the scalar pass itself.
 #[inline]
 pub(crate) fn sequential_innovation<T: Scalar, const N: usize, const M: usize>(
-    residual: SVector<T, M>,
-    h: &SMatrix<T, M, N>,
-    r: &SMatrix<T, M, M>,
+    m: &Measurement<T, N, M>,
     pht: Option<&SMatrix<T, N, M>>,
     seq: SequentialResult<T, N, M>,
 ) -> Innovation<T, N, M> {
     let s = match pht {
-        Some(pht) => h * pht + r,
+        Some(pht) => m.h * pht + m.r,
         None => SMatrix::<T, M, M>::from_element(seq.last_s),
     };
     Innovation {
-        residual,
+        residual: m.residual,
         s,
         gain: seq.gain,
         nis: seq.nis,

@@ -20,8 +20,7 @@
 //! `O(N²)`; per time update `O(N³)`. References: Bierman, *Factorization Methods for Discrete
 //! Sequential Estimation* (1977); Thornton, NASA TM-33-798 (1976); Grewal & Andrews §6.5–6.6.
 
-use kestrel_core::linalg::{Udu, min_eigenvalue, mwgs_upper, udu, udu_reconstruct};
-use kestrel_core::linalg::{all_finite, is_diagonal};
+use kestrel_core::linalg::{Udu, all_finite, min_eigenvalue, mwgs_upper, udu_reconstruct};
 use kestrel_core::scalar::to_f64;
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
@@ -29,8 +28,8 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::FilterError;
 use crate::innovation::{Gate, UpdateOutcome};
 use crate::traits::{
-    FormKind, Health, KalmanFilter, linearise, passes, reset_states, sequential,
-    sequential_innovation, validate_prior,
+    FormKind, Health, KalmanFilter, Prior, check_variance, measurement, passes, reset_states,
+    sequential, sequential_innovation, validate_prior, variance_bound,
 };
 
 /// A Kalman filter in Bierman-Thornton UD form.
@@ -45,8 +44,11 @@ pub struct UdFilter<T: Scalar, const N: usize> {
 impl<T: Scalar, const N: usize> UdFilter<T, N> {
     /// A filter with prior `(x, P)`; `P` is factorised once here.
     pub fn new(x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<Self, FilterError> {
-        validate_prior(&x, &p)?;
-        let Udu { u, d } = udu(&p)?;
+        let Prior {
+            x,
+            factor: Udu { u, d },
+            ..
+        } = validate_prior(&x, &p)?;
         Ok(Self {
             x,
             u,
@@ -151,20 +153,30 @@ fn phi_times_unit_upper<T: Scalar, const N: usize>(
     out
 }
 
-/// Bierman's scalar update on copies of `U`, `D`; returns the gain.
+/// Bierman's scalar update on copies of `U`, `D`; returns the gain and `s`.
+///
+/// `s = α_N = r + Σ_j D_j f_j²` with `f = U^T h`. Each computed `f̂_j` is within `γ g_j` of the
+/// exact `f_j`, `g = |U|^T |h|`, `γ = (N + 1) ε` (twice `γ_N`; Higham, *Accuracy and
+/// Stability*, §3.1), so `|f̂_j² - f_j²| <= 2 γ |f̂_j| g_j + 3 γ² g_j²`, and the sum of the
+/// `N + 1` positive terms adds `γ Σ D_j f̂_j²`: the bound [`check_variance`] tests `s` against.
+/// It uses the computed `f̂`, so it is small where the factors resolve `h` well (the sequential
+/// Grewal & Andrews update) and reaches `s` only where the digits are really gone.
 fn bierman<T: Scalar, const N: usize>(
     u: &mut SMatrix<T, N, N>,
     d: &mut SVector<T, N>,
     h: &SVector<T, N>,
     r: T,
 ) -> Result<(SVector<T, N>, T), FilterError> {
-    // f = U^T h with U unit upper triangular: f_j = h_j + Σ_{i<j} U_ij h_i.
+    // f = U^T h with U unit upper triangular: f_j = h_j + Σ_{i<j} U_ij h_i; g likewise in |·|.
     let mut f = *h;
+    let mut g = h.abs();
     for j in 1..N {
         for i in 0..j {
             f[j] += u[(i, j)] * h[i];
+            g[j] += <T as num_traits::Float>::abs(u[(i, j)] * h[i]);
         }
     }
+    let bound = variance_bound(d, &f, &g);
     let v = d.component_mul(&f);
     let mut b = SVector::<T, N>::zeros();
     let mut alpha = r;
@@ -193,6 +205,7 @@ fn bierman<T: Scalar, const N: usize>(
         }
         inv_prev = inv;
     }
+    check_variance(alpha, bound)?;
     Ok((b * inv_prev, alpha))
 }
 
@@ -205,26 +218,9 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
     /// about 5 ns of a 130 ns UD step on the 5-state bench.
     #[inline(always)]
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
-        let (uq, dq) = if is_diagonal(step.qd()) {
-            (
-                SMatrix::<T, N, N>::identity(),
-                SVector::<T, N>::from_fn(|i, _| step.qd()[(i, i)]),
-            )
-        } else {
-            let f = udu(step.qd())?;
-            (f.u, f.d)
-        };
-        check_d(&dq).map_err(|_| {
-            FilterError::Core(kestrel_core::CoreError::NotPositiveSemiDefinite {
-                what: "Q_d",
-                min_eigenvalue: dq
-                    .iter()
-                    .copied()
-                    .fold(f64::INFINITY, |m, v| m.min(to_f64(v))),
-            })
-        })?;
-        // One sweep for both cases (`U_q` and `I` are both upper triangular); a second inlined
-        // sweep specialised to `U_q = I` made the first one slower.
+        // Q_d = U_q D_q U_q^T, validated and factorised once when the step was built.
+        let Udu { u: uq, d: dq } = *step.qd_factor();
+        // `U_q` is upper triangular (the identity for a diagonal `Q_d`).
         let Udu { u, d } = mwgs_upper(phi_times_unit_upper(step.phi(), &self.u), &self.d, uq, &dq);
         let x = *step.phi() * self.x;
         if !(all_finite(&x) && all_finite(&u)) {
@@ -249,7 +245,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
     where
         Mm: MeasurementModel<T, N, M> + ?Sized,
     {
-        let (h, r, residual) = linearise(model, op, &self.x, z);
+        let m = measurement(model, op, &self.x, z)?;
+        let h = m.h;
         // P H^T = U D (U^T H^T), from the factors, for the byproduct S (for a scalar the
         // Bierman pass gives it: P h = K s).
         let pht = (M > 1).then(|| {
@@ -262,10 +259,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
             self.u * df
         });
         let (mut x, mut u, mut d) = (self.x, self.u, self.d);
-        let seq = sequential(&mut x, &h, &r, &residual, |hi, ri| {
-            bierman(&mut u, &mut d, hi, ri)
-        })?;
-        let inn = sequential_innovation(residual, &h, &r, pht.as_ref(), seq);
+        let seq = sequential(&mut x, &m, |hi, ri| bierman(&mut u, &mut d, hi, ri))?;
+        let inn = sequential_innovation(&m, pht.as_ref(), seq);
         if !passes(gate, inn.nis) {
             return Ok(UpdateOutcome::Rejected(inn));
         }

@@ -148,6 +148,67 @@ impl UnobservableBiases {
     }
 }
 
+/// A stiff model: position driven by a first-order Gauss-Markov rate,
+/// `ẋ = b`, `ḃ = -b/τ + w`, `E[w w] = q`, with its closed-form discretisation over `Δt`
+/// (`a = Δt/τ`, `E = e^{-a}`):
+///
+/// ```text
+///   Φ   = [[1, τ (1 - E)], [0, E]]
+///   Q_d = q [[τ³ f(a), τ² (1 - E)² / 2], [τ² (1 - E)² / 2, τ (1 - E²) / 2]],
+///   f(a) = a - 2 (1 - E) + (1 - E²) / 2 = Σ_{k>=3} (-1)^{k+1} (2^{k-1} - 2) a^k / k!
+/// ```
+///
+/// For `τ << Δt` it is stiff (`||F Δt|| = Δt/τ`), the case in which Van Loan's block
+/// exponential, squared naively, cancels catastrophically. `1 - E` is evaluated as
+/// `-expm1(-a)` and `f` by its series for `a <= 1`, so the closed form itself is accurate to a
+/// few ε relative in every entry (at most about `100 ε` where the direct `f` cancels, `a`
+/// just above 1).
+#[derive(Debug, Clone, Copy)]
+pub struct StiffMarkov {
+    /// Correlation time τ of the rate, s.
+    pub tau: f64,
+    /// Spectral density `q` of its driving noise.
+    pub q: f64,
+}
+
+impl StiffMarkov {
+    /// The continuous model.
+    pub fn model<T: Scalar>(&self) -> LtiModel<T, 2, 1> {
+        LtiModel {
+            f: Matrix2::new(T::zero(), T::one(), T::zero(), c(-1.0 / self.tau)),
+            g: Vector2::new(T::zero(), T::one()),
+            qc: SpectralDensity::Diagonal(Vector1::new(c(self.q))),
+        }
+    }
+
+    /// Closed-form `(Φ, Q_d)` over `dt`.
+    pub fn closed_form(&self, dt: f64) -> (Matrix2<f64>, Matrix2<f64>) {
+        let (tau, q) = (self.tau, self.q);
+        let a = dt / tau;
+        let one_m_e = -(-a).exp_m1();
+        let e = (-a).exp();
+        let one_m_e2 = -(-2.0 * a).exp_m1();
+        let f = if a <= 1.0 {
+            // Alternating series with decreasing terms: 60 terms reach ε for a <= 1.
+            let (mut sum, mut term, mut pow2) = (0.0, a * a / 2.0, 2.0f64);
+            for k in 3..60 {
+                term *= a / k as f64;
+                pow2 *= 2.0;
+                let sign = if k % 2 == 1 { 1.0 } else { -1.0 };
+                sum += sign * (pow2 - 2.0) * term;
+            }
+            sum
+        } else {
+            a - 2.0 * one_m_e + one_m_e2 / 2.0
+        };
+        let xb = q * tau * tau * one_m_e * one_m_e / 2.0;
+        (
+            Matrix2::new(1.0, tau * one_m_e, 0.0, e),
+            Matrix2::new(q * tau.powi(3) * f, xb, xb, q * tau * one_m_e2 / 2.0),
+        )
+    }
+}
+
 /// Grewal & Andrews' ill-conditioned measurement update (*Kalman Filtering: Theory and
 /// Practice Using MATLAB*, §6.2): `P0 = I3`, `H = [[1,1,1],[1,1,1+δ]]`, `R = δ² I2`.
 pub struct GrewalAndrews;
