@@ -6,3 +6,4 @@ mod grewal_andrews;
 mod overflow;
 mod priors;
 mod properties;
+mod verdicts;

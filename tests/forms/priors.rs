@@ -194,3 +194,30 @@ fn factors_given_directly_are_kept_or_refused() {
     );
     assert!(SqrtFilter::from_sqrt(SVector::zeros(), s.map(|v| v * f64::NAN)).is_err());
 }
+
+/// The NEES comes from each form's own representation, so a badly scaled prior gives the
+/// exact answer in every form (a re-formed `P` and a Cholesky factorisation of it failed, or
+/// lost the small variances, for the factored forms): for a diagonal `P`,
+/// `e^T P^{-1} e = Σ e_i² / P_ii`, each term rounded twice and the sum `N` times.
+#[test]
+fn nees_comes_from_the_forms_own_factors() {
+    let var = SVector::<f64, N>::from_column_slice(&[1e12, 1.0, 1e-8, 2.35e-15, 1e-300]);
+    let p = SMatrix::<f64, N, N>::from_diagonal(&var);
+    let e = SVector::<f64, N>::from_column_slice(&[1e6, -1.0, 1e-4, 4e-8, -1e-150]);
+    let want: f64 = (0..N).map(|i| e[i] * e[i] / var[i]).sum();
+    for form in FormKind::ALL {
+        let f = AnyFilter::new(form, SVector::zeros(), p, UpdateMode::Sequential).unwrap();
+        let got = f.nees(&e).unwrap_or(f64::NAN);
+        assert!(
+            (got - want).abs() <= 4.0 * (N + 1) as f64 * f64::EPSILON * want,
+            "{form:?}: {got} against {want}"
+        );
+    }
+    // A singular P has no NEES: None, never a number.
+    let mut sing = p;
+    sing[(4, 4)] = 0.0;
+    for form in FormKind::ALL {
+        let f = AnyFilter::new(form, SVector::zeros(), sing, UpdateMode::Sequential).unwrap();
+        assert_eq!(f.nees(&e), None, "{form:?}");
+    }
+}

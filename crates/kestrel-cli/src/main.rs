@@ -59,6 +59,10 @@ struct RunOptions {
     /// Skip the figures.
     #[arg(long)]
     no_plots: bool,
+    /// Exit 0 even if some summary figures are not finite (they are flagged in summary.md
+    /// either way; without this flag they make the exit code 1).
+    #[arg(long)]
+    allow_non_finite: bool,
 }
 
 #[derive(Subcommand)]
@@ -201,6 +205,7 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
     let start = Instant::now();
     let mut finished = 0usize;
     let mut last_traj = String::new();
+    reproduce::check_footprint(&resolved, threads).map_err(|e| Failure::Usage(e.to_string()))?;
     let results = reproduce::simulate(&resolved, threads, |traj, done, _t| {
         if traj != last_traj {
             if !last_traj.is_empty() {
@@ -234,7 +239,31 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
         sim.as_secs_f64(),
         out.display()
     ));
+    let bad = kestrel_vertical::report::non_finite(&results);
+    if !bad.is_empty() && !o.allow_non_finite {
+        let shown: Vec<&str> = bad.iter().take(5).map(String::as_str).collect();
+        return Err(Failure::Runtime(format!(
+            "{} summary figures are not finite (flagged in summary.md; --allow-non-finite to exit 0): {}{}",
+            bad.len(),
+            shown.join("; "),
+            if bad.len() > 5 { "; …" } else { "" }
+        )));
+    }
     Ok(())
+}
+
+/// Reads a scenario file: UTF-8 (a byte position otherwise), parsed and named in errors.
+fn read_scenario(path: &Path) -> Result<Scenario, Failure> {
+    let bytes =
+        std::fs::read(path).map_err(|e| Failure::Usage(format!("{}: {e}", path.display())))?;
+    let text = std::str::from_utf8(&bytes).map_err(|e| {
+        Failure::Usage(format!(
+            "{}: not UTF-8 text (invalid byte at position {})",
+            path.display(),
+            e.valid_up_to()
+        ))
+    })?;
+    Scenario::from_toml(text).map_err(|e| Failure::Usage(format!("{}: {e}", path.display())))
 }
 
 fn gains(time_constant: Option<f64>, order: u8, poles: Option<Vec<String>>) -> Result<(), Failure> {
@@ -290,11 +319,7 @@ fn observability(
     use kestrel_vertical::observability::{Config, report, text};
     let sc = match scenario {
         None => Scenario::paper(),
-        Some(p) => {
-            let t = std::fs::read_to_string(&p)
-                .map_err(|e| Failure::Usage(format!("{}: {e}", p.display())))?;
-            Scenario::from_toml(&t).map_err(|e| Failure::Usage(format!("{}: {e}", p.display())))?
-        }
+        Some(p) => read_scenario(&p)?,
     };
     let resolved = sc
         .resolve()
@@ -364,13 +389,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Reproduce(o) => run_scenario(&Scenario::paper(), &o),
-        Command::Run { scenario, options } => match std::fs::read_to_string(&scenario) {
-            Err(e) => Err(Failure::Usage(format!("{}: {e}", scenario.display()))),
-            Ok(text) => match Scenario::from_toml(&text) {
-                Err(e) => Err(Failure::Usage(format!("{}: {e}", scenario.display()))),
-                Ok(sc) => run_scenario(&sc, &options),
-            },
-        },
+        Command::Run { scenario, options } => {
+            read_scenario(&scenario).and_then(|sc| run_scenario(&sc, &options))
+        }
         Command::Gains {
             time_constant,
             order,

@@ -270,7 +270,7 @@ impl<T: Scalar> Discretiser<T> for VanLoan {
         };
         let limit = Float::sqrt(eps::<T>());
         let worst = Float::max(error.phi, error.qd);
-        if !(worst <= limit) {
+        if worst.is_nan() || worst > limit {
             return Err(CoreError::Inaccurate {
                 what: "Van Loan discretisation",
                 bound: to_f64(worst),

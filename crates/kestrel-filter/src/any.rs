@@ -81,6 +81,9 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for AnyFilter<T, N> {
     fn covariance(&self) -> SMatrix<T, N, N> {
         dispatch!(self, f => f.covariance())
     }
+    fn nees(&self, e: &SVector<T, N>) -> Option<T> {
+        dispatch!(self, f => f.nees(e))
+    }
     fn reset(&mut self, states: &[usize]) -> Result<SVector<T, N>, FilterError> {
         dispatch!(self, f => f.reset(states))
     }

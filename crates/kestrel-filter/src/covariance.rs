@@ -288,6 +288,10 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
         self.p
     }
 
+    fn nees(&self, e: &SVector<T, N>) -> Option<T> {
+        kestrel_core::linalg::mahalanobis_sq(e, &self.p)
+    }
+
     fn reset(&mut self, states: &[usize]) -> Result<SVector<T, N>, FilterError> {
         reset_states(&mut self.x, states)
     }

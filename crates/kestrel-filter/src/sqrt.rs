@@ -154,6 +154,26 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
         self.s * self.s.transpose()
     }
 
+    /// `||L^{-1} e||²` with `L L^T = S S^T` lower triangular (`S` re-triangularised by the
+    /// Householder kernel the time update uses, then forward substitution).
+    fn nees(&self, e: &SVector<T, N>) -> Option<T> {
+        let l = householder_lower(self.s, SMatrix::<T, N, N>::zeros());
+        let mut y = *e;
+        let mut sum = T::zero();
+        for i in 0..N {
+            for k in 0..i {
+                let yk = y[k];
+                y[i] -= l[(i, k)] * yk;
+            }
+            if l[(i, i)].partial_cmp(&T::zero()) != Some(std::cmp::Ordering::Greater) {
+                return None;
+            }
+            y[i] /= l[(i, i)];
+            sum += y[i] * y[i];
+        }
+        Some(sum)
+    }
+
     fn reset(&mut self, states: &[usize]) -> Result<SVector<T, N>, FilterError> {
         reset_states(&mut self.x, states)
     }

@@ -97,6 +97,11 @@ pub trait KalmanFilter<T: Scalar, const N: usize> {
     /// never fed back into the filter).
     fn covariance(&self) -> SMatrix<T, N, N>;
 
+    /// The squared Mahalanobis norm `e^T P^{-1} e` of an error `e` (a NEES), computed from the
+    /// form's own representation (never from a re-formed `P` for the factored forms); `None`
+    /// if the represented `P` is singular or not positive definite to working precision.
+    fn nees(&self, e: &SVector<T, N>) -> Option<T>;
+
     /// Error-state reset for feedback compensation: returns the estimate with only the chosen
     /// states kept (the correction to apply to the nominal system) and zeroes them in the filter.
     /// The covariance is unchanged: it describes the error of the (corrected) estimate.

@@ -283,6 +283,26 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
         udu_reconstruct(&self.u, &self.d)
     }
 
+    /// `e^T (U D U^T)^{-1} e = Σ_j y_j² / D_j` with `U y = e` (back substitution on the unit
+    /// upper-triangular `U`).
+    fn nees(&self, e: &SVector<T, N>) -> Option<T> {
+        let mut y = *e;
+        for i in (0..N).rev() {
+            for k in i + 1..N {
+                let yk = y[k];
+                y[i] -= self.u[(i, k)] * yk;
+            }
+        }
+        let mut sum = T::zero();
+        for j in 0..N {
+            if self.d[j].partial_cmp(&T::zero()) != Some(std::cmp::Ordering::Greater) {
+                return None;
+            }
+            sum += y[j] * y[j] / self.d[j];
+        }
+        Some(sum)
+    }
+
     fn reset(&mut self, states: &[usize]) -> Result<SVector<T, N>, FilterError> {
         reset_states(&mut self.x, states)
     }

@@ -22,6 +22,12 @@ pub enum InsError {
         /// K3.
         k3: f64,
     },
+    /// The truth samples of a trajectory cannot be allocated.
+    #[error("{samples} truth samples cannot be allocated")]
+    TooLarge {
+        /// Samples asked for.
+        samples: usize,
+    },
     /// A trajectory segment does not fit the integration grid.
     #[error(
         "trajectory segment {index}: duration {duration} s is not a whole number of INS steps of {dt} s"

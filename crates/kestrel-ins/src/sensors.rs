@@ -18,15 +18,36 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::InsError;
 
-fn nonneg(name: &'static str, v: f64) -> Result<(), InsError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(InsError::InvalidParameter {
+/// A standard deviation that may be zero: finite, `>= 0`, and with a finite square (the
+/// models use `σ²`).
+pub fn check_sigma(name: &'static str, v: f64) -> Result<(), InsError> {
+    if !(v.is_finite() && v >= 0.0) {
+        return Err(InsError::InvalidParameter {
             name,
             reason: "must be finite and >= 0",
-        })
+        });
     }
+    if !(v * v).is_finite() {
+        return Err(InsError::InvalidParameter {
+            name,
+            reason: "is so large that its square overflows",
+        });
+    }
+    Ok(())
+}
+
+/// A standard deviation that must be positive (a measurement noise a filter divides by):
+/// [`check_sigma`], and a square that is a positive normal number (a `σ` of `1e-300` squares
+/// to zero).
+pub fn check_positive_sigma(name: &'static str, v: f64) -> Result<(), InsError> {
+    check_sigma(name, v)?;
+    if v * v < f64::MIN_POSITIVE {
+        return Err(InsError::InvalidParameter {
+            name,
+            reason: "must be > 0 with a square that does not underflow (at least 1.5e-154)",
+        });
+    }
+    Ok(())
 }
 
 /// Barometer error parameters (eq. 2).
@@ -66,10 +87,10 @@ impl Barometer {
 
     /// Validates the parameters.
     pub fn validate(&self) -> Result<(), InsError> {
-        nonneg("baro.noise_sigma", self.noise_sigma)?;
-        nonneg("baro.bias_driving_sigma", self.bias_driving_sigma)?;
-        nonneg("baro.bias_initial_sigma", self.bias_initial_sigma)?;
-        nonneg("baro.scale_sigma", self.scale_sigma)?;
+        check_sigma("baro.noise_sigma", self.noise_sigma)?;
+        check_sigma("baro.bias_driving_sigma", self.bias_driving_sigma)?;
+        check_sigma("baro.bias_initial_sigma", self.bias_initial_sigma)?;
+        check_sigma("baro.scale_sigma", self.scale_sigma)?;
         if !(self.bias_tau.is_finite() && self.bias_tau > 0.0) {
             return Err(InsError::InvalidParameter {
                 name: "baro.bias_tau",
@@ -145,14 +166,7 @@ impl Gps {
     }
     /// Validates the parameters. The noise must be positive: a filter cannot use a measurement with `R = 0`.
     pub fn validate(&self) -> Result<(), InsError> {
-        if self.noise_sigma.is_finite() && self.noise_sigma > 0.0 {
-            Ok(())
-        } else {
-            Err(InsError::InvalidParameter {
-                name: "gps.noise_sigma",
-                reason: "must be finite and > 0",
-            })
-        }
+        check_positive_sigma("gps.noise_sigma", self.noise_sigma)
     }
     /// One measurement of the true height `h`.
     pub fn measure<R: Rng + ?Sized>(&self, h: f64, rng: &mut R) -> f64 {
@@ -187,8 +201,8 @@ impl Accelerometer {
     }
     /// Validates the parameters.
     pub fn validate(&self) -> Result<(), InsError> {
-        nonneg("accel.noise_sigma", self.noise_sigma)?;
-        nonneg("accel.bias_sigma", self.bias_sigma)
+        check_sigma("accel.noise_sigma", self.noise_sigma)?;
+        check_sigma("accel.bias_sigma", self.bias_sigma)
     }
     /// Spectral density `q_a`.
     pub fn q(&self) -> f64 {

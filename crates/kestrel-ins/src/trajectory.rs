@@ -132,17 +132,28 @@ impl Trajectory {
     }
 
     /// Checks the trajectory: finite values, non-negative durations on the INS grid.
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] naming `h0`, `v0` or `segments`,
+    /// [`InsError::SegmentOffGrid`] for a duration that is not a whole number of steps.
     pub fn validate(&self, dt: f64) -> Result<(), InsError> {
-        if !(self.h0.is_finite() && self.v0.is_finite()) {
+        if !self.h0.is_finite() {
             return Err(InsError::InvalidParameter {
-                name: "trajectory.h0/v0",
+                name: "h0",
+                reason: "must be finite",
+            });
+        }
+        if !self.v0.is_finite() {
+            return Err(InsError::InvalidParameter {
+                name: "v0",
                 reason: "must be finite",
             });
         }
         for (index, s) in self.segments.iter().enumerate() {
             if !(s.duration.is_finite() && s.duration >= 0.0 && s.accel.is_finite()) {
                 return Err(InsError::InvalidParameter {
-                    name: "trajectory.segments",
+                    name: "segments",
                     reason: "durations must be finite and >= 0, accelerations finite",
                 });
             }
@@ -158,10 +169,45 @@ impl Trajectory {
         Ok(())
     }
 
+    /// The lowest and highest heights and the largest speed over `[0, duration]`: each
+    /// segment of constant acceleration is a parabola, whose extremes lie at its ends or at
+    /// its vertex; after the last segment the flight is level at constant velocity.
+    pub fn envelope(&self, duration: f64) -> (f64, f64, f64) {
+        let (mut h, mut v, mut t) = (self.h0, self.v0, 0.0);
+        let (mut lo, mut hi, mut vmax) = (h, h, v.abs());
+        let mut visit = |h: f64| {
+            lo = f64::min(lo, h);
+            hi = f64::max(hi, h);
+        };
+        for s in &self.segments {
+            let d = s.duration.min((duration - t).max(0.0));
+            if s.accel != 0.0 {
+                let tv = -v / s.accel;
+                if tv > 0.0 && tv < d {
+                    visit(h + v * tv + 0.5 * s.accel * tv * tv);
+                }
+            }
+            h += v * d + 0.5 * s.accel * d * d;
+            v += s.accel * d;
+            t += d;
+            visit(h);
+            vmax = vmax.max(v.abs());
+        }
+        visit(h + v * (duration - t).max(0.0));
+        (lo, hi, vmax)
+    }
+
     /// Samples the truth on the INS grid for `steps` steps of `dt`.
+    ///
+    /// # Errors
+    ///
+    /// As [`Trajectory::validate`], and [`InsError::TooLarge`] if the samples cannot be
+    /// allocated.
     pub fn sample(&self, dt: f64, steps: usize) -> Result<TruthSamples, InsError> {
         self.validate(dt)?;
-        let mut a = Vec::with_capacity(steps);
+        let too_large = InsError::TooLarge { samples: steps };
+        let mut a = Vec::new();
+        a.try_reserve_exact(steps).map_err(|_| too_large.clone())?;
         for s in &self.segments {
             let n = (s.duration / dt).round() as usize;
             a.extend(std::iter::repeat_n(
@@ -173,8 +219,11 @@ impl Trajectory {
             }
         }
         a.resize(steps, 0.0);
-        let mut h = Vec::with_capacity(steps + 1);
-        let mut v = Vec::with_capacity(steps + 1);
+        let (mut h, mut v) = (Vec::new(), Vec::new());
+        h.try_reserve_exact(steps.saturating_add(1))
+            .map_err(|_| too_large.clone())?;
+        v.try_reserve_exact(steps.saturating_add(1))
+            .map_err(|_| too_large)?;
         let (mut hk, mut vk) = (self.h0, self.v0);
         for &ak in &a {
             h.push(hk);

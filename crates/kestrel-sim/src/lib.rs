@@ -15,6 +15,20 @@ pub mod plot;
 pub mod seed;
 pub mod stats;
 
+/// The memory this machine has available for a new computation, bytes: `MemAvailable` of
+/// `/proc/meminfo` on Linux; elsewhere, or if it cannot be read, 16 GiB.
+pub fn available_memory() -> f64 {
+    const FALLBACK: f64 = 16.0 * 1024.0 * 1024.0 * 1024.0;
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find_map(|l| l.strip_prefix("MemAvailable:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        })
+        .map_or(FALLBACK, |kib| kib * 1024.0)
+}
+
 pub use engine::{CHUNK, Channel, Experiment, Layout, RunRecord, Settings, SimError, run};
 pub use seed::SeedBank;
 pub use stats::Summary;

@@ -12,14 +12,11 @@
 //! reset (feedback); for the proposed filter the GPS update, the loop and baro-correction
 //! reset (feedback), then the baro sample into the loop; then recording.
 
-use kestrel_core::linalg::mahalanobis_sq;
 use kestrel_core::noise::{ScalarProcess, white};
-use kestrel_core::{AffineStep, DiscreteStep, Discretiser, VanLoan};
 use kestrel_filter::{AnyFilter, FilterError, KalmanFilter, UpdateMode};
 use kestrel_ins::channel::{DampingLoop, VerticalChannel};
 use kestrel_ins::constants::gravity;
-use kestrel_ins::conventional::{BaroMeasurement, ConventionalModel, GpsMeasurement};
-use kestrel_ins::proposed::ProposedModel;
+use kestrel_ins::conventional::{BaroMeasurement, GpsMeasurement};
 use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
 use kestrel_ins::trajectory::{Trajectory, TruthSamples};
 use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank};
@@ -90,12 +87,20 @@ fn innovation_stats(v: usize, residuals: &[f64], nis: &[f64], out: &mut RunRecor
     }
 }
 
-/// Errors of a run.
+/// The scenario fields that feed the conventional filter's model.
+pub const CONVENTIONAL_FIELDS: &str = "baro.noise_sigma, baro.bias_tau, baro.bias_driving_sigma, baro.bias_initial_sigma, \
+     baro.scale_sigma, gps.noise_sigma, accel.noise_sigma, initial.*, rates.baro_hz";
+/// The scenario fields that feed the proposed filter's model.
+pub const PROPOSED_FIELDS: &str = "loop.time_constant or loop.gains, baro.noise_sigma, \
+     baro.bias_tau, baro.bias_driving_sigma, baro.bias_initial_sigma, baro.scale_sigma, \
+     gps.noise_sigma, accel.noise_sigma, accel.bias_sigma, initial.*, rates.baro_hz";
+
+/// Errors of a run. Each names what failed and the scenario fields that feed it.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RunError {
     /// A filter step failed (a typed numerical failure; the run is reported, not hidden).
-    #[error("{variant}: filter failed at t = {time} s: {source}")]
+    #[error("{variant}: filter failed at t = {time} s: {source} (fed by {fields})")]
     Filter {
         /// Variant id.
         variant: &'static str,
@@ -103,10 +108,30 @@ pub enum RunError {
         time: f64,
         /// The filter error.
         source: FilterError,
+        /// The scenario fields that feed the filter.
+        fields: &'static str,
     },
-    /// Setting up the models failed.
-    #[error("model setup: {0}")]
-    Setup(String),
+    /// A filter could not be built from its prior.
+    #[error("{variant}: prior covariance refused: {source} (fed by {fields})")]
+    Prior {
+        /// Variant id (`conventional` or `proposed` for the model family).
+        variant: &'static str,
+        /// The filter error.
+        source: FilterError,
+        /// The scenario fields that feed the prior.
+        fields: &'static str,
+    },
+    /// The truth of a trajectory could not be sampled.
+    #[error("trajectory {trajectory}: {source}")]
+    Trajectory {
+        /// Trajectory name.
+        trajectory: String,
+        /// The error.
+        source: kestrel_ins::InsError,
+    },
+    /// A sensor model is invalid.
+    #[error(transparent)]
+    Sensor(#[from] kestrel_ins::InsError),
 }
 
 impl RunError {
@@ -116,6 +141,7 @@ impl RunError {
             variant: variant.id(),
             time,
             source,
+            fields: variant.fields(),
         }
     }
 }
@@ -148,8 +174,6 @@ pub struct VerticalExperiment {
     pub trajectory: Trajectory,
     /// The truth on the INS grid.
     pub truth: TruthSamples,
-    conv_step: DiscreteStep<f64, 4>,
-    prop_step: AffineStep<f64, 5>,
     p0_conv: SMatrix<f64, 4, 4>,
     p0_prop: SMatrix<f64, 5, 5>,
     /// When false, every noise and initial error is zero (for the noiseless check).
@@ -164,17 +188,10 @@ impl VerticalExperiment {
         let steps = resolved.baro_epochs * resolved.ins_per_baro;
         let truth = trajectory
             .sample(resolved.ins_dt(), steps)
-            .map_err(|e| RunError::Setup(e.to_string()))?;
-        let bdt = resolved.baro_dt();
-        let conv = ConventionalModel::new(&sc.baro, &sc.accel);
-        let conv_step = VanLoan
-            .discretise_model(&conv, &(), bdt)
-            .map_err(|e| RunError::Setup(e.to_string()))?
-            .step;
-        let prop = ProposedModel::new(resolved.gains, &sc.baro, &sc.accel, bdt);
-        let prop_step = prop
-            .affine_step(bdt)
-            .map_err(|e| RunError::Setup(e.to_string()))?;
+            .map_err(|source| RunError::Trajectory {
+                trajectory: trajectory.name.clone(),
+                source,
+            })?;
         let i = &sc.initial;
         let p0_conv = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(
             i.height_sigma.powi(2),
@@ -197,8 +214,6 @@ impl VerticalExperiment {
             resolved: resolved.clone(),
             trajectory,
             truth,
-            conv_step,
-            prop_step,
             p0_conv,
             p0_prop,
             noisy: true,
@@ -265,9 +280,7 @@ impl VerticalExperiment {
             })
             .collect();
 
-        let process = baro_m
-            .bias_process()
-            .map_err(|e| RunError::Setup(e.to_string()))?;
+        let process = baro_m.bias_process()?;
         let mut rng = seeds.rng(stream::BARO);
         let mut baro = Vec::with_capacity(r.baro_epochs + 1);
         let mut bias = Vec::with_capacity(r.baro_epochs + 1);
@@ -295,6 +308,7 @@ impl VerticalExperiment {
 
     fn filter<const N: usize>(
         &self,
+        variant: Variant,
         p0: SMatrix<f64, N, N>,
     ) -> Result<AnyFilter<f64, N>, RunError> {
         AnyFilter::new(
@@ -303,7 +317,11 @@ impl VerticalExperiment {
             p0,
             UpdateMode::Sequential,
         )
-        .map_err(|e| RunError::Setup(e.to_string()))
+        .map_err(|source| RunError::Prior {
+            variant: variant.id(),
+            source,
+            fields: variant.fields(),
+        })
     }
 
     fn run_conventional(
@@ -321,7 +339,7 @@ impl VerticalExperiment {
             h: self.truth.h[0] + s.initial[0],
             v: self.truth.v[0] + s.initial[1],
         };
-        let mut kf = self.filter(self.p0_conv)?;
+        let mut kf = self.filter(variant, self.p0_conv)?;
         let baro_m = BaroMeasurement::new(&sc.baro);
         let gps_m = GpsMeasurement::new(&sc.gps);
         let mut gps_inn = GpsInnovations::default();
@@ -331,7 +349,7 @@ impl VerticalExperiment {
                 for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
                     ins.step(s.f[i], 0.0, 0.0, dt);
                 }
-                kf.predict(&self.conv_step)
+                kf.predict(&self.resolved.conventional_step)
                     .map_err(RunError::at(variant, t))?;
             }
             kf.update(&baro_m, &ins.h, &Vector1::new(ins.h - s.baro[j]), None)
@@ -358,7 +376,7 @@ impl VerticalExperiment {
                 s.bias[j],
                 s.scale,
             );
-            out.set_nees(v, j, nees(&(truth - x), &p));
+            out.set_nees(v, j, kf.nees(&(truth - x)).unwrap_or(f64::NAN));
         }
         innovation_stats(v, &gps_inn.residuals, &gps_inn.nis, out);
         Ok(())
@@ -389,13 +407,9 @@ impl VerticalExperiment {
         );
         let filtered = variant != Variant::BaroLoop;
         let feedback = variant == Variant::ProposedFeedback;
-        let mut kf = self.filter(self.p0_prop)?;
+        let mut kf = self.filter(variant, self.p0_prop)?;
         let gps_m = GpsMeasurement::new(&sc.gps);
-        let decay = sc
-            .baro
-            .bias_process()
-            .map_err(|e| RunError::Setup(e.to_string()))?
-            .phi(bdt);
+        let decay = sc.baro.bias_process()?.phi(bdt);
         let (mut b_c, mut s_c) = (0.0, 0.0);
         let mut gps_inn = GpsInnovations::default();
         for j in 0..=r.baro_epochs {
@@ -414,7 +428,7 @@ impl VerticalExperiment {
                 if filtered {
                     // Borrowed inside the Result, not moved out of it (a 400-byte copy
                     // per predict otherwise).
-                    match &self.prop_step.at(h_lin) {
+                    match &self.resolved.proposed_step.at(h_lin) {
                         Ok(step) => kf.predict(step).map_err(RunError::at(variant, t))?,
                         Err(e) => return Err(RunError::at(variant, t)(e.clone().into())),
                     }
@@ -448,7 +462,7 @@ impl VerticalExperiment {
                     s.bias[j] - b_c,
                     s.scale - s_c,
                 ]);
-                out.set_nees(v, j, nees(&(truth - x), &p));
+                out.set_nees(v, j, kf.nees(&(truth - x)).unwrap_or(f64::NAN));
             } else {
                 out.set(v, 0, j, lp.channel.h - self.truth.h[k], f64::NAN);
                 out.set(v, 1, j, lp.channel.v - self.truth.v[k], f64::NAN);
@@ -457,12 +471,6 @@ impl VerticalExperiment {
         innovation_stats(v, &gps_inn.residuals, &gps_inn.nis, out);
         Ok(())
     }
-}
-
-/// `e^T P^{-1} e` by one fused Cholesky pass ([`mahalanobis_sq`]; NaN if `P` is not positive
-/// definite: visible, not hidden).
-fn nees<const N: usize>(e: &SVector<f64, N>, p: &SMatrix<f64, N, N>) -> f64 {
-    mahalanobis_sq(e, p).unwrap_or(f64::NAN)
 }
 
 impl Experiment for VerticalExperiment {

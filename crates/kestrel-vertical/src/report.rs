@@ -135,9 +135,73 @@ fn verdict_against(
     }
 }
 
+/// Every figure of the summaries that is not a finite number, one line each
+/// (`trajectory: variant channel window quantity = value`). Standard errors of a single run
+/// are undefined by construction and not listed.
+pub fn non_finite(results: &[TrajectoryResult]) -> Vec<String> {
+    let mut out = Vec::new();
+    for r in results {
+        let several = r.summary.runs > 1;
+        for w in &r.summary.window_stats {
+            let mut q = vec![("RMS", w.rms), ("mean", w.mean)];
+            if several {
+                q.push(("RMS standard error", w.rms_se));
+            }
+            for (name, v) in q {
+                if !v.is_finite() {
+                    out.push(format!(
+                        "{}: {} {} [{:.0}, {:.0}] s {name} = {v}",
+                        r.name, w.variant, w.channel, w.start, w.end
+                    ));
+                }
+            }
+        }
+        for c in &r.summary.consistency {
+            if !c.time_averaged_anees.is_finite() {
+                out.push(format!(
+                    "{}: {} [{:.0}, {:.0}] s ANEES = {} (a covariance that is not positive definite at some epoch)",
+                    r.name, c.variant, c.start, c.end, c.time_averaged_anees
+                ));
+            }
+        }
+        if several {
+            for p in &r.summary.paired {
+                if !(p.ms_difference.is_finite() && p.ms_difference_se.is_finite()) {
+                    out.push(format!(
+                        "{}: {} - {} {} [{:.0}, {:.0}] s paired difference = {} ± {}",
+                        r.name,
+                        p.a,
+                        p.b,
+                        p.channel,
+                        p.start,
+                        p.end,
+                        p.ms_difference,
+                        p.ms_difference_se
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Evaluates claims (i)–(v) from the results (windows 0 and 1 are "before" and "after"
-/// convergence).
+/// convergence). With fewer than 2 runs no paired standard error exists: every claim is then
+/// "not evaluated".
 pub fn evaluate(results: &[TrajectoryResult]) -> Vec<Claim> {
+    let mut claims = evaluate_claims(results);
+    if results.iter().any(|r| r.summary.runs < 2) {
+        for c in &mut claims {
+            c.verdict =
+                "not evaluated: needs at least 2 runs (a paired comparison needs a standard error)"
+                    .into();
+            c.evidence.clear();
+        }
+    }
+    claims
+}
+
+fn evaluate_claims(results: &[TrajectoryResult]) -> Vec<Claim> {
     let props = [PF, PB];
     let convs = [CF, CFF];
     let mut claims = Vec::new();
@@ -275,6 +339,20 @@ pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Cla
         sc.run.runs, sc.run.seed, resolved.form.id(), resolved.gains.k1, resolved.gains.k2, resolved.gains.k3
     ));
     s.push_str("Window RMS ± Monte Carlo standard error; σ is the filter's predicted sigma over the window; ANEES is time-averaged with its 95% band.\n\n");
+    let bad = non_finite(results);
+    if !bad.is_empty() {
+        s.push_str(&format!(
+            "> **{} figures below are not finite numbers** (shown as NaN or inf). A filter's covariance was not positive definite at some epoch, or an error overflowed; these cells carry no information:\n",
+            bad.len()
+        ));
+        for b in &bad {
+            s.push_str(&format!(">\n> - {b}\n"));
+        }
+        s.push('\n');
+    }
+    if results.iter().any(|r| r.summary.runs < 2) {
+        s.push_str("> With a single run no Monte Carlo standard error exists: shown as n/a.\n\n");
+    }
     for r in results {
         s.push_str(&format!("## {}\n\n", r.name));
         let ws = &r.summary.windows;
@@ -295,12 +373,21 @@ pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Cla
             s.push_str(&format!("| {id} |"));
             for ch in ["altitude", "velocity"] {
                 for w in 0..ws.len() {
+                    let se = |x: &kestrel_sim::stats::WindowStat| {
+                        if r.summary.runs < 2 {
+                            "n/a".to_string()
+                        } else {
+                            format!("{:.3}", x.rms_se)
+                        }
+                    };
                     match r.summary.window(id, ch, w) {
                         Some(x) if x.predicted_sigma.is_finite() => s.push_str(&format!(
-                            " {:.3} ± {:.3} (σ {:.3}) |",
-                            x.rms, x.rms_se, x.predicted_sigma
+                            " {:.3} ± {} (σ {:.3}) |",
+                            x.rms,
+                            se(x),
+                            x.predicted_sigma
                         )),
-                        Some(x) => s.push_str(&format!(" {:.3} ± {:.3} |", x.rms, x.rms_se)),
+                        Some(x) => s.push_str(&format!(" {:.3} ± {} |", x.rms, se(x))),
                         None => s.push_str(" |"),
                     }
                 }

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use crate::experiment::{RunError, VerticalExperiment};
 use crate::report;
-use crate::scenario::{Resolved, Scenario};
+use crate::scenario::{Footprint, Resolved, Scenario};
 use crate::variant::Variant;
 
 /// Options that override the scenario from the command line (threads and figures are
@@ -69,6 +69,57 @@ pub enum ReproduceError {
     /// The worker thread pool could not be built.
     #[error("thread pool: {0}")]
     ThreadPool(String),
+    /// The study would not fit this machine (estimated before any simulation).
+    #[error(
+        "the study needs about {estimate:.3e} {unit} of {what}, more than {limit:.3e} {unit}; it is set by {fields}"
+    )]
+    TooLarge {
+        /// `memory` or `work`.
+        what: &'static str,
+        /// The estimate.
+        estimate: f64,
+        /// The limit.
+        limit: f64,
+        /// `bytes` or `INS steps`.
+        unit: &'static str,
+        /// The scenario fields that make it large.
+        fields: &'static str,
+    },
+}
+
+/// Refuses a study that would not fit: more memory than the machine has available
+/// ([`kestrel_sim::available_memory`]) or more than [`Footprint::MAX_WORK`] INS steps.
+///
+/// # Errors
+///
+/// [`ReproduceError::TooLarge`] naming the quantity, the estimate and the fields.
+pub fn check_footprint(resolved: &Resolved, threads: usize) -> Result<Footprint, ReproduceError> {
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let f = resolved.footprint(threads);
+    let memory = kestrel_sim::available_memory();
+    if f.bytes.is_nan() || f.bytes > memory {
+        return Err(ReproduceError::TooLarge {
+            what: "memory",
+            estimate: f.bytes,
+            limit: memory,
+            unit: "bytes",
+            fields: "run.duration × rates.ins_hz (truth and sensor samples per run), rates.baro_hz and run.variants (records per epoch)",
+        });
+    }
+    if f.work.is_nan() || f.work > Footprint::MAX_WORK {
+        return Err(ReproduceError::TooLarge {
+            what: "work",
+            estimate: f.work,
+            limit: Footprint::MAX_WORK,
+            unit: "INS steps",
+            fields: "run.duration × rates.ins_hz × run.variants × run.runs × the trajectories",
+        });
+    }
+    Ok(f)
 }
 
 /// Applies overrides and validates.
@@ -84,11 +135,18 @@ pub fn resolve(scenario: &Scenario, o: &Overrides) -> Result<Resolved, Reproduce
 }
 
 /// Runs every trajectory of a resolved scenario. `progress(trajectory, done, total)`.
+///
+/// # Errors
+///
+/// [`ReproduceError::TooLarge`] before anything runs if the study would not fit
+/// ([`check_footprint`]); [`ReproduceError::Setup`] or [`ReproduceError::Sim`] naming the
+/// trajectory, variant, time and scenario fields of a failure.
 pub fn simulate(
     resolved: &Resolved,
     threads: usize,
     mut progress: impl FnMut(&str, usize, usize),
 ) -> Result<Vec<TrajectoryResult>, ReproduceError> {
+    check_footprint(resolved, threads)?;
     let sc = &resolved.scenario;
     let settings = Settings {
         runs: sc.run.runs,

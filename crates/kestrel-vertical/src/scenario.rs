@@ -7,10 +7,15 @@
 //!
 //! Validation names the offending field (`rates.gps_hz: ...`) and never panics.
 
+use kestrel_core::{AffineStep, DiscreteStep, Discretiser, VanLoan};
 use kestrel_filter::FormKind;
 use kestrel_ins::channel::BaroHold;
+use kestrel_ins::constants::EARTH_RADIUS;
+use kestrel_ins::conventional::ConventionalModel;
 use kestrel_ins::gains::{LoopGains, LoopOrder};
+use kestrel_ins::proposed::ProposedModel;
 use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
+use kestrel_ins::sensors::{check_positive_sigma, check_sigma};
 use kestrel_ins::trajectory::{Segment, Trajectory};
 use serde::{Deserialize, Serialize};
 
@@ -219,6 +224,29 @@ pub struct Resolved {
     pub baro_per_gps: usize,
     /// Baro epochs in a run (the output epochs are `0..=baro_epochs`).
     pub baro_epochs: usize,
+    /// The conventional filter's discrete step over a baro interval (Van Loan).
+    pub conventional_step: DiscreteStep<f64, 4>,
+    /// The proposed filter's step family `Φ(h) = Φ0 + h Φ1` over a baro interval.
+    pub proposed_step: AffineStep<f64, 5>,
+}
+
+/// What a scenario will cost, estimated before it runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    /// INS steps per run (`run.duration × rates.ins_hz`).
+    pub samples: f64,
+    /// Output epochs per run (`run.duration × rates.baro_hz + 1`).
+    pub epochs: f64,
+    /// INS steps over the whole study (samples × variants × runs × trajectories).
+    pub work: f64,
+    /// Peak memory, bytes: the truth of one trajectory, the records of the runs in flight (two
+    /// chunks of the engine), each worker's sensor data, and the accumulators.
+    pub bytes: f64,
+}
+
+impl Footprint {
+    /// The most INS steps a study may take (about a day of CPU time at 10 ns a step).
+    pub const MAX_WORK: f64 = 1e13;
 }
 
 impl Resolved {
@@ -229,6 +257,28 @@ impl Resolved {
     /// Baro (filter) step, s.
     pub fn baro_dt(&self) -> f64 {
         1.0 / self.scenario.rates.baro_hz
+    }
+
+    /// The work and peak memory of the study on `threads` workers.
+    pub fn footprint(&self, threads: usize) -> Footprint {
+        let sc = &self.scenario;
+        let samples = (self.baro_epochs * self.ins_per_baro) as f64;
+        let epochs = self.baro_epochs as f64 + 1.0;
+        let variants = self.variants.len() as f64;
+        let work = samples * variants * sc.run.runs as f64 * self.trajectories.len() as f64;
+        // Per run: errors and variances of two channels and a NEES per variant and epoch.
+        let record = 8.0 * epochs * variants * 5.0;
+        // Per worker: the specific force per INS step, baro, bias and GPS per epoch.
+        let sensors = 8.0 * (samples + 3.0 * epochs);
+        let truth = 8.0 * 3.0 * (samples + 1.0);
+        let in_flight = (2 * kestrel_sim::CHUNK) as f64;
+        let bytes = truth + in_flight * record + threads.max(1) as f64 * sensors + 8.0 * record;
+        Footprint {
+            samples,
+            epochs,
+            work,
+            bytes,
+        }
     }
 }
 
@@ -251,6 +301,18 @@ fn whole_ratio(field: &str, num: f64, den: f64) -> Result<usize, ScenarioError> 
     Ok(r.round() as usize)
 }
 
+/// The longest line of a TOML error excerpt, characters.
+pub const MAX_EXCERPT: usize = 160;
+/// The most INS steps per run (counts stay exact integers in `f64` and `usize` far below it).
+const MAX_SAMPLES: f64 = 1e12;
+/// The longest trajectory name (it names output files).
+const MAX_NAME: usize = 64;
+/// The highest height the vertical-channel model is used at, m (a quarter of the way to the
+/// Moon; the gravity and baro models mean nothing far below it already).
+const MAX_HEIGHT: f64 = 1e8;
+/// The highest vertical speed, m/s.
+const MAX_SPEED: f64 = 1e6;
+
 fn positive(field: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -262,17 +324,6 @@ fn positive(field: &str, v: f64) -> Result<(), ScenarioError> {
     }
 }
 
-fn nonneg(field: &str, v: f64) -> Result<(), ScenarioError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(
-            field,
-            format!("must be a finite number >= 0, got {v}"),
-        ))
-    }
-}
-
 impl Scenario {
     /// The paper's scenario (the embedded default).
     pub fn paper() -> Self {
@@ -280,9 +331,28 @@ impl Scenario {
         Self::from_toml(PAPER_TOML).unwrap_or_default()
     }
 
-    /// Parses TOML (unknown keys and wrong types are errors naming the key).
+    /// Parses TOML (unknown keys and wrong types are errors naming the key). The message's
+    /// excerpt of the offending line is cut to [`MAX_EXCERPT`] characters a line.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError::Parse`] with the parser's message.
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))
+        toml::from_str(text).map_err(|e| {
+            let message: Vec<String> = e
+                .to_string()
+                .lines()
+                .map(|l| {
+                    if l.chars().count() > MAX_EXCERPT {
+                        let cut: String = l.chars().take(MAX_EXCERPT).collect();
+                        format!("{cut}… (line cut)")
+                    } else {
+                        l.to_string()
+                    }
+                })
+                .collect();
+            ScenarioError::Parse(message.join("\n"))
+        })
     }
 
     /// Validates every field and resolves presets, gains and rates.
@@ -344,6 +414,17 @@ impl Scenario {
         let ins_per_baro = whole_ratio("rates.baro_hz", rt.ins_hz, rt.baro_hz)?;
         let baro_per_gps = whole_ratio("rates.gps_hz", rt.baro_hz, rt.gps_hz)?;
         let baro_epochs_f = r.duration * rt.baro_hz;
+        // Counts are converted to integers below: refuse what no integer arithmetic holds.
+        let samples = baro_epochs_f * ins_per_baro as f64;
+        if samples.is_nan() || samples > MAX_SAMPLES {
+            return Err(invalid(
+                "run.duration",
+                format!(
+                    "run.duration × rates.ins_hz = {:e} INS steps per run; at most {MAX_SAMPLES:e}",
+                    r.duration * rt.ins_hz
+                ),
+            ));
+        }
         if (baro_epochs_f - baro_epochs_f.round()).abs() > 1e-9 * baro_epochs_f {
             return Err(invalid(
                 "run.duration",
@@ -370,15 +451,39 @@ impl Scenario {
         b.validate().map_err(ins_error)?;
         self.gps.validate().map_err(ins_error)?;
         self.accel.validate().map_err(ins_error)?;
-        nonneg("initial.height_sigma", self.initial.height_sigma)?;
-        nonneg("initial.velocity_sigma", self.initial.velocity_sigma)?;
-        nonneg("initial.compensator_sigma", self.initial.compensator_sigma)?;
-        if variants.iter().any(|v| v.uses_baro_update()) && b.noise_sigma == 0.0 {
-            return Err(invalid(
-                "baro.noise_sigma",
-                "the conventional filter's baro update needs a noise sigma > 0",
-            ));
+        for (name, v) in [
+            ("initial.height_sigma", self.initial.height_sigma),
+            ("initial.velocity_sigma", self.initial.velocity_sigma),
+            ("initial.compensator_sigma", self.initial.compensator_sigma),
+        ] {
+            check_sigma(name, v).map_err(ins_error)?;
         }
+        if variants.iter().any(|v| v.uses_baro_update()) {
+            check_positive_sigma("baro.noise_sigma", b.noise_sigma)
+                .map_err(|_| invalid("baro.noise_sigma", "the conventional filter's baro update needs a noise sigma > 0 whose square does not underflow"))?;
+        }
+        let bdt = 1.0 / rt.baro_hz;
+        let conventional_step = VanLoan
+            .discretise_model(&ConventionalModel::new(b, &self.accel), &(), bdt)
+            .map_err(|e| {
+                invalid(
+                    "baro.bias_tau, baro.bias_driving_sigma, accel.noise_sigma, rates.baro_hz",
+                    format!("the conventional filter's model cannot be discretised: {e}"),
+                )
+            })?
+            .step;
+        let proposed_step = ProposedModel::new(gains, b, &self.accel, bdt)
+            .affine_step(bdt)
+            .map_err(|e| {
+                invalid(
+                    if self.loop_.gains.is_some() {
+                        "loop.gains"
+                    } else {
+                        "loop.time_constant"
+                    },
+                    format!("the proposed filter's model cannot be discretised: {e}"),
+                )
+            })?;
 
         if self.trajectory.is_empty() {
             return Err(invalid("trajectory", "give at least one [[trajectory]]"));
@@ -422,6 +527,7 @@ impl Scenario {
                 traj.segments = s.clone();
             }
             if traj.name.is_empty()
+                || traj.name.len() > MAX_NAME
                 || !traj
                     .name
                     .chars()
@@ -429,11 +535,32 @@ impl Scenario {
             {
                 return Err(invalid(
                     field("name"),
-                    "use letters, digits, '-' and '_' (it names output files)",
+                    format!(
+                        "use 1 to {MAX_NAME} letters, digits, '-' and '_' (it names output files)"
+                    ),
                 ));
             }
-            traj.validate(dt)
-                .map_err(|e| invalid(field("segments"), e.to_string()))?;
+            traj.validate(dt).map_err(|e| match e {
+                kestrel_ins::InsError::InvalidParameter { name, reason } => {
+                    invalid(field(name), reason)
+                }
+                other => invalid(field("segments"), other.to_string()),
+            })?;
+            let (lo, hi, vmax) = traj.envelope(r.duration);
+            if lo.is_nan() || lo <= -EARTH_RADIUS {
+                return Err(invalid(
+                    field("segments"),
+                    format!("the trajectory descends to {lo:e} m, below the Earth's centre"),
+                ));
+            }
+            if hi.is_nan() || vmax.is_nan() || hi > MAX_HEIGHT || vmax > MAX_SPEED {
+                return Err(invalid(
+                    field("segments"),
+                    format!(
+                        "the trajectory reaches {hi:e} m at up to {vmax:e} m/s; the vertical-channel model covers heights up to {MAX_HEIGHT:e} m and speeds up to {MAX_SPEED:e} m/s"
+                    ),
+                ));
+            }
             trajectories.push(traj);
         }
         let mut names: Vec<&str> = trajectories.iter().map(|t| t.name.as_str()).collect();
@@ -450,6 +577,8 @@ impl Scenario {
             ins_per_baro,
             baro_per_gps,
             baro_epochs,
+            conventional_step,
+            proposed_step,
         })
     }
 }

@@ -74,6 +74,15 @@ impl Variant {
         )
     }
 
+    /// The scenario fields that feed this variant's filter (named in its errors).
+    pub fn fields(self) -> &'static str {
+        if self.uses_baro_update() {
+            crate::experiment::CONVENTIONAL_FIELDS
+        } else {
+            crate::experiment::PROPOSED_FIELDS
+        }
+    }
+
     /// NEES degrees of freedom (the filter's state dimension; 0 without a filter).
     pub fn nees_dof(self) -> usize {
         match self {
