@@ -57,8 +57,76 @@ fn bad_scenarios_exit_2_name_the_field_and_write_nothing() {
             "rates.baro_hz",
         ),
         ("zero-runs", "[run]\nruns = 0\n", "run.runs"),
+        // A sigma whose square underflows: R would be 0.
+        (
+            "gps-underflow",
+            "[gps]\nnoise_sigma = 1e-300\n",
+            "gps.noise_sigma",
+        ),
+        (
+            "baro-underflow",
+            "[baro]\nnoise_sigma = 1e-200\n",
+            "baro.noise_sigma",
+        ),
+        (
+            "sigma-overflow",
+            "[baro]\nbias_initial_sigma = 1e200\n",
+            "baro.bias_initial_sigma",
+        ),
+        (
+            "initial-overflow",
+            "[initial]\nheight_sigma = 1e160\n",
+            "initial.height_sigma",
+        ),
+        // Gains whose discretisation overflows.
+        (
+            "gains-overflow",
+            "[loop]\ngains = [1e100, 1e100, 1e100]\n",
+            "loop.gains",
+        ),
+        (
+            "time-constant-overflow",
+            "[loop]\ntime_constant = 1e-300\n",
+            "loop.time_constant",
+        ),
+        // Trajectories: an overflowing climb, a NaN height, below the Earth's centre, a name
+        // too long to be a file name.
+        (
+            "accel-overflow",
+            "[[trajectory]]\nname = \"x\"\nh0 = 0.0\nsegments = [{ duration = 10.0, accel = 1e300 }]\n",
+            "trajectory[0].segments",
+        ),
+        (
+            "h0-nan",
+            "[[trajectory]]\nname = \"x\"\nh0 = nan\n",
+            "trajectory[0].h0",
+        ),
+        (
+            "below-centre",
+            "[[trajectory]]\nname = \"x\"\nh0 = -7e6\n",
+            "trajectory[0].segments",
+        ),
+        (
+            "long-name",
+            &format!("[[trajectory]]\nname = \"{}\"\nh0 = 0.0\n", "a".repeat(300)),
+            "trajectory[0].name",
+        ),
+        // Runs that cannot fit: more samples than any run can hold, more memory than the
+        // machine has (6e9 INS steps per run: 144 GB of truth), more work than a day.
+        (
+            "duration-overflow",
+            "[run]\nduration = 1e300\nwindows = [[0.0, 1.0]]\n",
+            "run.duration",
+        ),
+        (
+            "duration-huge",
+            "[run]\nduration = 1e12\nwindows = [[0.0, 1.0]]\n",
+            "run.duration",
+        ),
+        ("ins-rate", "[rates]\nins_hz = 1e7\n", "rates.ins_hz"),
+        ("too-much-work", "[run]\nruns = 1000000000\n", "run.runs"),
     ];
-    for (name, body, field) in cases {
+    for (name, body, field) in cases.iter().map(|(n, b, f)| (*n, b.to_string(), *f)) {
         let dir = tmp(name);
         let file = dir.join("s.toml");
         std::fs::write(&file, body).unwrap();
@@ -88,6 +156,95 @@ fn bad_scenarios_exit_2_name_the_field_and_write_nothing() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("run.runs"));
+}
+
+/// Files that are not scenarios: a binary file names the byte where UTF-8 ends, and a huge
+/// line does not make a huge message.
+#[test]
+fn unreadable_scenarios_give_short_exact_messages() {
+    let dir = tmp("unreadable");
+    let bin = dir.join("bin.toml");
+    std::fs::write(&bin, b"[run]\nruns = 3\n\xff\xfe").unwrap();
+    let o = kestrel().arg("run").arg(&bin).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    // "[run]\nruns = 3\n" is 15 bytes: the first invalid byte is at position 15.
+    assert!(err.contains("position 15"), "{err}");
+    let long = dir.join("long.toml");
+    std::fs::write(
+        &long,
+        format!("[run]\nseed = \"{}\"\n", "x".repeat(640_000)),
+    )
+    .unwrap();
+    let o = kestrel().arg("run").arg(&long).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        err.contains("seed") && err.len() < 2000,
+        "{} bytes",
+        err.len()
+    );
+}
+
+/// No input makes a command panic or hang: extreme gains end in bounded time with exit 2,
+/// a full standard output is exit 1, a closed one a quiet exit 0, and the thread count is
+/// bounded.
+#[test]
+fn extreme_arguments_and_closed_streams_end_cleanly() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    for args in [
+        vec!["gains", "--time-constant", "1e-300"],
+        vec!["gains", "--time-constant", "-5"],
+        vec!["gains", "--poles=-1e300,-1e300,-1e300"],
+        vec!["gains", "--poles=-1e300,-1,-1"],
+        vec!["reproduce", "--threads", "5000"],
+        vec!["reproduce", "--threads", "18446744073709551615"],
+    ] {
+        let start = Instant::now();
+        let o = kestrel().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{args:?} took {:?}",
+            start.elapsed()
+        );
+    }
+    // Poles that are extreme but resolvable are printed.
+    let o = kestrel()
+        .args(["gains", "--poles=-1e100,-1e100,-1e100"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    if let Ok(full) = std::fs::File::create("/dev/full") {
+        for args in [vec!["scenario"], vec!["gains", "--time-constant", "5"]] {
+            let o = kestrel()
+                .args(&args)
+                .stdout(full.try_clone().unwrap())
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+            assert!(err.contains("No space left"), "{args:?}: {err}");
+        }
+    }
+    // A reader that closes the pipe at once: the writer ends quietly.
+    let mut child = kestrel()
+        .arg("scenario")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    assert!(
+        o.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]

@@ -108,7 +108,8 @@ fn validate<T: Scalar, const N: usize, const W: usize>(
 /// With `X = [[-F, G Q_c G^T], [0, F^T]] h` and `exp(X) = [[·, E12], [0, E22]]` (Van Loan
 /// 1978), `Φ(h) = E22^T` and `Q_d(h) = Φ(h) E12`. The step is scaled as in Higham's
 /// scaling-and-squaring (Higham 2005, *SIAM J. Matrix Anal. Appl.* 26(4)): `h = Δt / 2^s`
-/// with the smallest `s` that makes `||X||_F <= 1/2`, and `exp(X)` at that step is a Taylor
+/// with the smallest `s` that makes `||F h||_F <= 1/2` (the noise block enters linearly and does
+/// not set the scaling), and `exp(X)` at that step is a Taylor
 /// series in block form (`P_k = B^k / k!`, `T_k = (A T_{k-1} + Q P_{k-1}) / k`, `A = -F h`,
 /// `B = F^T h`, `Q = G Q_c G^T h`), summed until the terms fall below `ε/16` (14 terms in
 /// `f64`, 8 in `f32`). Instead of squaring the block exponential — whose `exp(-F Δt)` block
@@ -171,11 +172,13 @@ impl<T: Scalar> Discretiser<T> for VanLoan {
             nu / (one - nu)
         };
         let (a0, b0, q0) = (-(f * dt), f.transpose() * dt, gqg * dt);
-        let norm = Float::sqrt(a0.norm_squared() + b0.norm_squared() + q0.norm_squared());
-        if !norm.is_finite() {
+        // The series' convergence is set by ||F Δt|| alone: the noise block enters `E12`
+        // linearly, its size scales the result, not the number of terms or doublings.
+        let norm = a0.norm();
+        if !(norm.is_finite() && q0.norm().is_finite()) {
             return Err(overflow);
         }
-        // Scaling: h = Δt / 2^s with ||X||_F <= 1/2; the factor is an exact power of two.
+        // Scaling: h = Δt / 2^s with ||F h||_F <= 1/2; the factor is an exact power of two.
         let (mut s, mut x, mut scale) = (0usize, norm, one);
         while x > half {
             x *= half;
@@ -196,7 +199,8 @@ impl<T: Scalar> Discretiser<T> for VanLoan {
         let (mut e22, mut e12) = (pk, tk);
         let (mut err_p, mut err_t) = (T::zero(), T::zero());
         let (mut err22, mut err12) = (T::zero(), T::zero());
-        // x^k / k! bounds ||P_k||, and ||Q|| x^(k-1) / (k-1)! bounds ||T_k||.
+        // With x >= ||A||_F = ||B||_F: x^k / k! bounds ||P_k||, ||Q|| x^(k-1) / (k-1)! bounds ||T_k||
+        // (T_k = S_k / k!, S_k = Σ_{i<k} A^i Q B^(k-1-i) has k terms).
         let (mut k, mut xk) = (0usize, one);
         let tiny = eps::<T>() / c::<T>(16.0);
         while k < 64 {
