@@ -79,3 +79,99 @@ fn sequential_posterior(
     }
     f.covariance()
 }
+
+/// The catalogue: every form and mode, in f64 for δ = 1e-3 … 1e-12 and in f32 for
+/// δ = 1e-1 … 1e-5, against the exact posterior of the inputs as rounded (rational
+/// arithmetic, `GrewalAndrews::exact_posterior_rounded`). Each result is refused with a typed
+/// error or within its own derived tolerance, relative to `||P⁺||_F`:
+///
+/// - batch forms: `K = P H^T S^{-1}` by a Cholesky solve has relative error at most about
+///   `c M ε / rcond(S)` (Higham, *Accuracy and Stability*, §10.1, forward error `κ(S) ε`), and the
+///   correction `K S K^T` it forms is at most `||P⁻||` (`P⁺ = P⁻ - K S K^T >= 0`): tolerance
+///   `8 N ε ||P⁻|| / (rcond(S) ||P⁺||)`;
+/// - sequential forms: scalar `i` divides by an `s_i` with relative error at most
+///   `ρ_i = bound_i / s_i = 10^(-digits_i)` (the form's own bound), which enters the correction
+///   `(P h)(P h)^T / s_i <= P` linearly: `ρ_i ||P||` per scalar, with `8 N ε ||P||` for the
+///   rounding of the rest, summed over the `M` scalars (to first order, taking each later scalar
+///   as non-amplifying; the table is where that assumption would fail). Tolerance
+///   `M (10^(-digits) + 8 N ε) ||P⁻|| / ||P⁺||`, `digits` the least over the scalars.
+///
+/// And the factored forms never refuse these problems, which they can solve; the sequential
+/// covariance forms either refuse or flag the loss (`digits < 1`) where they were 20% and 12%
+/// wrong without a word (δ <= 1e-9).
+#[test]
+fn the_catalogue_is_refused_or_right_to_its_own_tolerance() {
+    use kestrel::core::Scalar;
+    use kestrel::core::scalar::to_f64;
+    use kestrel::filter::UpdateMode;
+    use kestrel_testkit::forms::ALL_VARIANTS;
+    fn run<T: Scalar>(deltas: &[f64]) {
+        let eps = to_f64(kestrel::core::scalar::eps::<T>());
+        let (n, m) = (3.0, 2.0);
+        for &d in deltas {
+            let exact = GrewalAndrews::exact_posterior_rounded::<T>(d);
+            let (p0, sensor) = GrewalAndrews::problem::<T>(d);
+            let ratio = p0.map(to_f64).norm() / exact.norm();
+            for v in ALL_VARIANTS {
+                let mut f = AnyFilter::new(v.form, SVector::zeros(), p0, v.mode).unwrap();
+                let z = Vector2::new(T::one(), T::one());
+                let what = format!("{} δ = {d:e} ({})", v.name(), std::any::type_name::<T>());
+                match f.update(&sensor, &(), &z, None) {
+                    Ok(o) => {
+                        let inn = o.innovation();
+                        let rel = rel_frobenius(&f.covariance().map(to_f64), &exact);
+                        let tol = match inn.variance_digits {
+                            Some(digits) => {
+                                let digits = to_f64(digits);
+                                if v.form.id() == "conventional" || v.form.id() == "joseph" {
+                                    if d <= 1e-9 {
+                                        assert!(digits < 1.0, "{what}: accepted unflagged");
+                                    }
+                                }
+                                m * (10f64.powf(-digits) + 8.0 * n * eps) * ratio
+                            }
+                            None => {
+                                assert_eq!(v.mode, UpdateMode::Batch, "{what}");
+                                8.0 * n * eps / to_f64(inn.rcond) * ratio
+                            }
+                        };
+                        assert!(rel <= tol, "{what}: relative error {rel:e} > {tol:e}");
+                    }
+                    Err(e) => {
+                        assert!(
+                            !matches!(v.form.id(), "ud" | "sqrt"),
+                            "{what}: a factored form refused: {e}"
+                        );
+                        assert!(
+                            matches!(
+                                e,
+                                FilterError::SingularInnovation { .. }
+                                    | FilterError::InnovationVarianceLost { .. }
+                                    | FilterError::NotPositiveDefiniteInnovation { .. }
+                            ),
+                            "{what}: {e:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    run::<f64>(&[
+        1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12,
+    ]);
+    run::<f32>(&[1e-1, 1e-2, 1e-3, 1e-4, 1e-5]);
+}
+
+/// The exact rational reference agrees with the closed form where both are accurate.
+#[test]
+fn the_rational_reference_matches_the_closed_form() {
+    for d in [1e-1, 1e-3, 1e-6] {
+        let a = GrewalAndrews::exact_posterior_rounded::<f64>(d);
+        let b = GrewalAndrews::exact_posterior(d);
+        // The closed form loses about ε / δ² in forming its information block.
+        assert!(
+            rel_frobenius(&a, &b) <= 16.0 * f64::EPSILON / (d * d),
+            "δ {d:e}"
+        );
+    }
+}

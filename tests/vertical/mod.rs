@@ -5,6 +5,7 @@ mod baro_hold;
 mod consistency;
 mod determinism;
 mod forms_agree;
+mod fuzz;
 mod gains;
 mod noiseless;
 mod observability;

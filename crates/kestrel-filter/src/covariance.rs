@@ -57,7 +57,8 @@ pub struct CovarianceFilter<T: Scalar, const N: usize> {
     p: SMatrix<T, N, N>,
     update: CovarianceUpdate,
     mode: UpdateMode,
-    last_rcond: Option<T>,
+    /// `(rcond, variance digits)` of the last accepted update.
+    last: Option<(T, Option<T>)>,
     bounds: Bounds<T>,
 }
 
@@ -67,7 +68,7 @@ impl<T: Scalar, const N: usize> PartialEq for CovarianceFilter<T, N> {
             && self.p == other.p
             && self.update == other.update
             && self.mode == other.mode
-            && self.last_rcond == other.last_rcond
+            && self.last == other.last
     }
 }
 
@@ -85,7 +86,7 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
             p,
             update,
             mode,
-            last_rcond: None,
+            last: None,
             bounds: Bounds::measure(&x, &p).unwrap_or_else(Bounds::unknown),
         })
     }
@@ -159,16 +160,16 @@ fn s_rounding_bound<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>, h: &SVector
     kestrel_core::scalar::c::<T>((2 * N + 2) as f64) * kestrel_core::scalar::eps::<T>() * w
 }
 
-/// Scalar covariance update on a copy: returns the gain and `s`.
+/// Scalar covariance update on a copy: returns the gain, `s` and the digits left in `s`.
 fn scalar_update<T: Scalar, const N: usize>(
     p: &mut SMatrix<T, N, N>,
     h: &SVector<T, N>,
     r: T,
     update: CovarianceUpdate,
-) -> Result<(SVector<T, N>, T), FilterError> {
+) -> Result<(SVector<T, N>, T, T), FilterError> {
     let ph = *p * h;
     let s = h.dot(&ph) + r;
-    check_variance(s, s_rounding_bound(p, h))?;
+    let digits = check_variance(s, s_rounding_bound(p, h))?;
     let k = ph / s;
     match update {
         CovarianceUpdate::Conventional => {
@@ -178,7 +179,7 @@ fn scalar_update<T: Scalar, const N: usize>(
             *p = joseph(p, &h.transpose(), &k, &SMatrix::<T, 1, 1>::new(r));
         }
     }
-    Ok((k, s))
+    Ok((k, s, digits))
 }
 
 impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
@@ -276,7 +277,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
             "update: {:?}",
             self.bounds
         );
-        self.last_rcond = Some(inn.rcond);
+        self.last = Some((inn.rcond, inn.variance_digits));
         Ok(UpdateOutcome::Accepted(inn))
     }
 
@@ -297,7 +298,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
     }
 
     fn health(&self) -> Health<T> {
-        covariance_health(&self.p, self.last_rcond)
+        covariance_health(&self.p, self.last)
     }
 }
 

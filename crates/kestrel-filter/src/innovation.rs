@@ -29,6 +29,11 @@ pub struct Innovation<T: Scalar, const N: usize, const M: usize> {
     pub nis: T,
     /// Reciprocal condition number `λ_min(S) / λ_max(S)`.
     pub rcond: T,
+    /// For scalar and sequential updates, the fewest significant decimal digits left in any
+    /// scalar innovation variance `s_i`: `log10(s_i / bound_i)`, with `bound_i` the rounding
+    /// error bound of `s_i` derived from the form's own factors (an update with no digit left
+    /// is refused: `FilterError::InnovationVarianceLost`). `None` for batch vector updates.
+    pub variance_digits: Option<T>,
 }
 
 /// The outcome of an update that did not fail.

@@ -33,7 +33,8 @@ use crate::traits::{
 pub struct SqrtFilter<T: Scalar, const N: usize> {
     x: SVector<T, N>,
     s: SMatrix<T, N, N>,
-    last_rcond: Option<T>,
+    /// `(rcond, variance digits)` of the last accepted update.
+    last: Option<(T, Option<T>)>,
 }
 
 impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
@@ -43,7 +44,7 @@ impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
         Ok(Self {
             x,
             s: factor.sqrt(),
-            last_rcond: None,
+            last: None,
         })
     }
 
@@ -63,11 +64,7 @@ impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
         if !all_finite(&s) {
             return Err(FilterError::NonFinite { what: "S" });
         }
-        Ok(Self {
-            x,
-            s,
-            last_rcond: None,
-        })
+        Ok(Self { x, s, last: None })
     }
 
     /// The square-root factor `S` with `P = S S^T`.
@@ -76,7 +73,8 @@ impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
     }
 }
 
-/// Potter's scalar update on a copy of `S`; returns the gain and `s = φ^T φ + r`.
+/// Potter's scalar update on a copy of `S`; returns the gain, `s = φ^T φ + r` and the digits
+/// left in `s`.
 ///
 /// Each computed `φ̂_j` (`φ = S^T h`) is within `γ g_j` of the exact one, `g = |S|^T |h|`,
 /// `γ = (N + 1) ε`; [`variance_bound`] with unit weights bounds the rounding of `φ^T φ` from
@@ -85,16 +83,16 @@ fn potter<T: Scalar, const N: usize>(
     s: &mut SMatrix<T, N, N>,
     h: &SVector<T, N>,
     r: T,
-) -> Result<(SVector<T, N>, T), FilterError> {
+) -> Result<(SVector<T, N>, T, T), FilterError> {
     let phi = s.transpose() * h;
     let a_inv = phi.dot(&phi) + r;
     let g = s.abs().transpose() * h.abs();
-    check_variance(a_inv, variance_bound(&SVector::repeat(T::one()), &phi, &g))?;
+    let digits = check_variance(a_inv, variance_bound(&SVector::repeat(T::one()), &phi, &g))?;
     let a = T::one() / a_inv;
     let gamma = a / (T::one() + Float::sqrt(a * r));
     let sphi = *s * phi;
     *s -= sphi * phi.transpose() * gamma;
-    Ok((sphi * a, a_inv))
+    Ok((sphi * a, a_inv, digits))
 }
 
 impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
@@ -142,7 +140,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
         }
         self.x = x;
         self.s = s;
-        self.last_rcond = Some(inn.rcond);
+        self.last = Some((inn.rcond, inn.variance_digits));
         Ok(UpdateOutcome::Accepted(inn))
     }
 
@@ -183,7 +181,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
             min_eigenvalue: min_eigenvalue(&self.covariance()),
             min_ud_diagonal: None,
             asymmetry: T::zero(),
-            innovation_rcond: self.last_rcond,
+            innovation_rcond: self.last.map(|l| l.0),
+            innovation_digits: self.last.and_then(|l| l.1),
         }
     }
 }

@@ -65,6 +65,11 @@ pub struct Health<T: Scalar> {
     pub asymmetry: T,
     /// `rcond(S)` of the last update, if any.
     pub innovation_rcond: Option<T>,
+    /// The significant decimal digits left in the last update's least accurate scalar
+    /// innovation variance, `log10(s / bound)` with `bound` the rounding error bound of `s`
+    /// derived from the form's own factors ([`Innovation::variance_digits`]); `None` before
+    /// any update and for batch vector updates (whose `rcond` speaks for them).
+    pub innovation_digits: Option<T>,
 }
 
 /// A Kalman filter in some numerical form.
@@ -247,6 +252,7 @@ pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
             gain,
             nis,
             rcond,
+            variance_digits: None,
         },
         passes(gate, nis),
     ))
@@ -261,12 +267,12 @@ pub(crate) fn passes<T: Scalar>(gate: Option<Gate<T>>, nis: T) -> bool {
 /// The test every scalar update makes of its innovation variance: the computed
 /// `s = h^T P h + r` carries an absolute rounding error of at most `bound` (each form derives
 /// it from its own factors); if `s <= bound`, not one significant digit of `s` is left and the
-/// update would divide by rounding noise.
+/// update would divide by rounding noise. Returns the digits left, `log10(s / bound)`.
 #[inline]
-pub(crate) fn check_variance<T: Scalar>(s: T, bound: T) -> Result<(), FilterError> {
+pub(crate) fn check_variance<T: Scalar>(s: T, bound: T) -> Result<T, FilterError> {
     let max = <T as Float>::max_value();
     if s > bound && s <= max {
-        Ok(())
+        Ok(Float::log10(s / bound))
     } else if s.is_finite() && s > T::zero() {
         Err(FilterError::InnovationVarianceLost {
             variance: to_f64(s),
@@ -305,6 +311,8 @@ pub(crate) struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
     /// The innovation variance `s` of the last scalar (for `M = 1` with its `R`: exactly
     /// `S = h^T P h + r`, so that `P h = K s` needs no further product).
     pub last_s: T,
+    /// The fewest significant digits left in any scalar's `s` ([`check_variance`]).
+    pub digits: T,
 }
 
 /// Sequential processing of a vector measurement as `M` scalar updates, on the caller's copies.
@@ -316,8 +324,8 @@ pub(crate) struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
 /// never needs the `M x M` `S` to be well conditioned: each scalar has
 /// `s_i = h_i^T P h_i + r_i >= r_i > 0`.
 ///
-/// `scalar(h_i, r_i)` updates the form's factor copy and returns `(k_i, s_i)`, having checked
-/// `s_i` ([`check_variance`]).
+/// `scalar(h_i, r_i)` updates the form's factor copy and returns `(k_i, s_i, digits_i)`,
+/// having checked `s_i` ([`check_variance`]).
 ///
 /// The effective gain: `δ_i = (I - k_i h_i^T) δ_{i-1} + k_i ν̃_i`, so `δ_M = G ν_w` with
 /// `G ← (I - k_i h_i^T) G`, column `i` of `G` set to `k_i`; `K = G L^{-1}`.
@@ -328,7 +336,7 @@ pub(crate) fn sequential<T: Scalar, const N: usize, const M: usize, F>(
     mut scalar: F,
 ) -> Result<SequentialResult<T, N, M>, FilterError>
 where
-    F: FnMut(&SVector<T, N>, T) -> Result<(SVector<T, N>, T), FilterError>,
+    F: FnMut(&SVector<T, N>, T) -> Result<(SVector<T, N>, T, T), FilterError>,
 {
     let (hw, nuw, rw) = match &m.whitening {
         None => (
@@ -348,6 +356,7 @@ where
     let mut g = SMatrix::<T, N, M>::zeros();
     let mut nis = T::zero();
     let mut last_s = T::zero();
+    let mut digits = <T as Float>::infinity();
     for i in 0..M {
         let hi: SVector<T, N> = hw.row(i).transpose();
         // For the first scalar `x = x⁻` and `G = 0`: the correction and the `G` update are
@@ -357,7 +366,8 @@ where
         } else {
             nuw[i] - hi.dot(&(*x - x0))
         };
-        let (k, s) = scalar(&hi, rw[i])?;
+        let (k, s, d) = scalar(&hi, rw[i])?;
+        digits = Float::min(digits, d);
         nis += nu_i * nu_i / s;
         last_s = s;
         *x += k * nu_i;
@@ -384,7 +394,12 @@ where
             .ok_or(FilterError::NotPositiveDefiniteR)?
             .transpose(),
     };
-    Ok(SequentialResult { gain, nis, last_s })
+    Ok(SequentialResult {
+        gain,
+        nis,
+        last_s,
+        digits,
+    })
 }
 
 /// Builds the byproducts of a sequential update. `pht = P⁻ H^T` from the form's factors;
@@ -405,18 +420,20 @@ pub(crate) fn sequential_innovation<T: Scalar, const N: usize, const M: usize>(
         gain: seq.gain,
         nis: seq.nis,
         rcond: rcond_symmetric(&s),
+        variance_digits: Some(seq.digits),
     }
 }
 
 /// Health of a stored covariance matrix.
 pub(crate) fn covariance_health<T: Scalar, const N: usize>(
     p: &SMatrix<T, N, N>,
-    rcond: Option<T>,
+    last: Option<(T, Option<T>)>,
 ) -> Health<T> {
     Health {
         min_eigenvalue: min_eigenvalue(p),
         min_ud_diagonal: None,
         asymmetry: asymmetry(p),
-        innovation_rcond: rcond,
+        innovation_rcond: last.map(|l| l.0),
+        innovation_digits: last.and_then(|l| l.1),
     }
 }

@@ -38,7 +38,8 @@ pub struct UdFilter<T: Scalar, const N: usize> {
     x: SVector<T, N>,
     u: SMatrix<T, N, N>,
     d: SVector<T, N>,
-    last_rcond: Option<T>,
+    /// `(rcond, variance digits)` of the last accepted update.
+    last: Option<(T, Option<T>)>,
 }
 
 impl<T: Scalar, const N: usize> UdFilter<T, N> {
@@ -53,7 +54,7 @@ impl<T: Scalar, const N: usize> UdFilter<T, N> {
             x,
             u,
             d,
-            last_rcond: None,
+            last: None,
         })
     }
 
@@ -92,7 +93,7 @@ impl<T: Scalar, const N: usize> UdFilter<T, N> {
             x,
             u,
             d,
-            last_rcond: None,
+            last: None,
         })
     }
 
@@ -153,7 +154,8 @@ fn phi_times_unit_upper<T: Scalar, const N: usize>(
     out
 }
 
-/// Bierman's scalar update on copies of `U`, `D`; returns the gain and `s`.
+/// Bierman's scalar update on copies of `U`, `D`; returns the gain, `s` and the digits left
+/// in `s`.
 ///
 /// `s = α_N = r + Σ_j D_j f_j²` with `f = U^T h`. Each computed `f̂_j` is within `γ g_j` of the
 /// exact `f_j`, `g = |U|^T |h|`, `γ = (N + 1) ε` (twice `γ_N`; Higham, *Accuracy and
@@ -166,7 +168,7 @@ fn bierman<T: Scalar, const N: usize>(
     d: &mut SVector<T, N>,
     h: &SVector<T, N>,
     r: T,
-) -> Result<(SVector<T, N>, T), FilterError> {
+) -> Result<(SVector<T, N>, T, T), FilterError> {
     // f = U^T h with U unit upper triangular: f_j = h_j + Σ_{i<j} U_ij h_i; g likewise in |·|.
     let mut f = *h;
     let mut g = h.abs();
@@ -205,8 +207,8 @@ fn bierman<T: Scalar, const N: usize>(
         }
         inv_prev = inv;
     }
-    check_variance(alpha, bound)?;
-    Ok((b * inv_prev, alpha))
+    let digits = check_variance(alpha, bound)?;
+    Ok((b * inv_prev, alpha, digits))
 }
 
 impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
@@ -271,7 +273,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
         self.x = x;
         self.u = u;
         self.d = d;
-        self.last_rcond = Some(inn.rcond);
+        self.last = Some((inn.rcond, inn.variance_digits));
         Ok(UpdateOutcome::Accepted(inn))
     }
 
@@ -312,7 +314,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
             min_eigenvalue: min_eigenvalue(&self.covariance()),
             min_ud_diagonal: Some(self.d.min()),
             asymmetry: T::zero(),
-            innovation_rcond: self.last_rcond,
+            innovation_rcond: self.last.map(|l| l.0),
+            innovation_digits: self.last.and_then(|l| l.1),
         }
     }
 }

@@ -1,5 +1,6 @@
 //! Reference models that carry their own analytic answers.
 
+use kestrel_core::scalar::to_f64;
 use kestrel_core::{LinearSensor, LtiModel, Scalar, SpectralDensity, scalar::c};
 use nalgebra::{Matrix1, Matrix1x2, Matrix2, Matrix3, SMatrix, SVector, Vector1, Vector2};
 
@@ -270,6 +271,46 @@ impl GrewalAndrews {
             + pab * (a * b.transpose() + b * a.transpose())
             + pbb * b * b.transpose()
             + cvec * cvec.transpose()
+    }
+
+    /// The exact posterior `(P0^{-1} + H^T R^{-1} H)^{-1}` of the problem *as rounded* to `T`
+    /// (`δ`, `1 + δ` and `δ²` each rounded to `T`, as [`GrewalAndrews::problem`] builds them),
+    /// computed in exact rational arithmetic and rounded once to `f64` (each entry within half
+    /// an ulp). The reference for the forms in any precision: their error against it is the
+    /// algorithm's alone, not the input rounding's.
+    pub fn exact_posterior_rounded<T: Scalar>(delta: f64) -> Matrix3<f64> {
+        use num_rational::BigRational;
+        use num_traits::{One, ToPrimitive, Zero};
+        let (_, sensor) = Self::problem::<T>(delta);
+        let q = |v: T| BigRational::from_float(to_f64(v)).expect("finite input");
+        let h: Vec<Vec<BigRational>> = (0..2)
+            .map(|i| (0..3).map(|j| q(sensor.h[(i, j)])).collect())
+            .collect();
+        let rinv = BigRational::one() / q(sensor.r[(0, 0)]);
+        // Y = I + H^T R^{-1} H (R = r I).
+        let mut y = vec![vec![BigRational::zero(); 3]; 3];
+        for (i, row) in y.iter_mut().enumerate() {
+            for (j, yij) in row.iter_mut().enumerate() {
+                let mut acc = if i == j {
+                    BigRational::one()
+                } else {
+                    BigRational::zero()
+                };
+                for hk in &h {
+                    acc += &hk[i] * &hk[j] * &rinv;
+                }
+                *yij = acc;
+            }
+        }
+        // P = Y^{-1} = adj(Y) / det(Y).
+        let m = |a: usize, b: usize| &y[a][b];
+        let cof = |i: usize, j: usize| {
+            let (r0, r1) = ((i + 1) % 3, (i + 2) % 3);
+            let (c0, c1) = ((j + 1) % 3, (j + 2) % 3);
+            m(r0, c0) * m(r1, c1) - m(r0, c1) * m(r1, c0)
+        };
+        let det = m(0, 0) * cof(0, 0) + m(0, 1) * cof(0, 1) + m(0, 2) * cof(0, 2);
+        Matrix3::from_fn(|i, j| (cof(j, i) / &det).to_f64().unwrap_or(f64::NAN))
     }
 
     /// The `δ → 0` limit of the posterior.
