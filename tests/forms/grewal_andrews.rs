@@ -123,10 +123,10 @@ fn the_catalogue_is_refused_or_right_to_its_own_tolerance() {
                         let tol = match inn.variance_digits {
                             Some(digits) => {
                                 let digits = to_f64(digits);
-                                if v.form.id() == "conventional" || v.form.id() == "joseph" {
-                                    if d <= 1e-9 {
-                                        assert!(digits < 1.0, "{what}: accepted unflagged");
-                                    }
+                                let covariance_form =
+                                    matches!(v.form.id(), "conventional" | "joseph");
+                                if covariance_form && d <= 1e-9 {
+                                    assert!(digits < 1.0, "{what}: accepted unflagged");
                                 }
                                 m * (10f64.powf(-digits) + 8.0 * n * eps) * ratio
                             }

@@ -249,9 +249,9 @@ fn check(bytes: &[u8]) -> Result<Outcome, String> {
             let flagged = non_finite(&results);
             for r in &results {
                 for w in &r.summary.window_stats {
-                    if !(w.rms.is_finite() && w.mean.is_finite())
-                        && !flagged.iter().any(|f| f.contains(&w.variant))
-                    {
+                    let finite = w.rms.is_finite() && w.mean.is_finite();
+                    let listed = flagged.iter().any(|f| f.contains(&w.variant));
+                    if !finite && !listed {
                         return Err(format!("unflagged non-finite figure: {w:?}"));
                     }
                 }
@@ -281,8 +281,7 @@ proptest! {
 /// The harness is not vacuous: benign mutations of every key reach the simulation.
 #[test]
 fn benign_mutations_reach_the_simulation() {
-    for k in 0..KEYS.len() {
-        let (t, key) = KEYS[k];
+    for (k, &(t, key)) in KEYS.iter().enumerate() {
         let v = match (t, key) {
             ("run", "runs") | ("run", "seed") => toml::Value::Integer(3),
             ("run", "duration") => toml::Value::Float(1200.0),
