@@ -81,3 +81,49 @@ fn a_bound_that_proves_nothing_falls_back_to_the_check() {
         assert_eq!(f.state().map(f64::to_bits), x0.map(f64::to_bits));
     }
 }
+
+/// Every form's predict at the edges of the exponent range gives `Φ P Φ^T` to rounding, or a
+/// typed error: never a silently different matrix (the square-root form dropped every
+/// correlation once its factor's squares overflowed, and skipped rows whose squares
+/// underflowed). `P = s [[4, 0.4], [0.4, 1]]`, `Φ = [[1, 0.1], [0, 1]]`, `Q_d = s 1e-3 I`; the
+/// expected result is `s (Φ P₁ Φ^T + 1e-3 I)` with `P₁ = P / s` (exact scaling by the test's
+/// powers of ten is not needed: every entry is compared relative to its own scale). Each form
+/// rounds a few times per entry in factorising, propagating and reconstructing: within
+/// `64 ε sqrt(P_ii P_jj)`.
+#[test]
+fn predict_at_the_edges_of_the_exponent_range_is_right_or_refused() {
+    let p1 = Matrix2::<f64>::new(4.0, 0.4, 0.4, 1.0);
+    let phi = Matrix2::<f64>::new(1.0, 0.1, 0.0, 1.0);
+    for s in [
+        1e-300f64, 1e-200, 1e-160, 1.0, 1e150, 1e200, 1e300, 1e307, 3e307, 4e307,
+    ] {
+        let want1 = phi * p1 * phi.transpose() + Matrix2::identity() * 1e-3;
+        let step = DiscreteStep::new(phi, Matrix2::identity() * (1e-3 * s)).unwrap();
+        for form in FormKind::ALL {
+            let mut f =
+                AnyFilter::new(form, Vector2::zeros(), p1 * s, UpdateMode::Sequential).unwrap();
+            let before = format!("{f:?}");
+            match f.predict(&step) {
+                Ok(()) => {
+                    let got = f.covariance();
+                    for i in 0..2 {
+                        for j in 0..2 {
+                            let scale = (want1[(i, i)] * want1[(j, j)]).sqrt();
+                            let err = (got[(i, j)] / s - want1[(i, j)]).abs();
+                            assert!(
+                                err <= 64.0 * f64::EPSILON * scale,
+                                "{form:?} s = {s:e}: P[{i}{j}] = {:e}, want {:e}",
+                                got[(i, j)],
+                                want1[(i, j)] * s
+                            );
+                        }
+                    }
+                }
+                Err(FilterError::NonFinite { .. }) => {
+                    assert_eq!(before, format!("{f:?}"), "{form:?} s = {s:e} changed");
+                }
+                Err(e) => panic!("{form:?} s = {s:e}: {e:?}"),
+            }
+        }
+    }
+}

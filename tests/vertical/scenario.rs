@@ -86,3 +86,24 @@ fn a_second_order_loop_runs_every_variant() {
         assert!(w.rms.is_finite() && w.rms > 0.0, "{w:?}");
     }
 }
+
+/// A baro bias with a 2 ms correlation time (stiff at the 0.1 s filter step) runs to finite
+/// figures: Van Loan's block exponential used to give an indefinite `Q_d` and NaN consistency
+/// figures with exit 0.
+#[test]
+fn a_stiff_baro_bias_gives_finite_figures() {
+    use kestrel::vertical::report::non_finite;
+    use kestrel::vertical::reproduce::simulate;
+    let sc = Scenario::from_toml(
+        "[baro]\nbias_tau = 0.002\n[run]\nruns = 4\nduration = 60.0\nwindows = [[0.0, 60.0]]\n",
+    )
+    .unwrap();
+    let resolved = sc.resolve().unwrap();
+    let results = simulate(&resolved, 2, |_, _, _| {}).unwrap();
+    assert_eq!(non_finite(&results), Vec::<String>::new());
+    for r in &results {
+        for c in &r.summary.consistency {
+            assert!(c.time_averaged_anees.is_finite(), "{}: {c:?}", r.name);
+        }
+    }
+}

@@ -620,6 +620,39 @@ fn householder_row<T: Scalar, const N: usize>(
     for k in 0..N {
         sigma += b[(i, k)] * b[(i, k)];
     }
+    // The squares must neither overflow (`v^T v <= 4 σ` must be finite too) nor underflow
+    // (a row of 1e-170 would square to zero and be skipped): outside that range the row is
+    // scaled by a power of two first (exact), as LAPACK's norms are. The reflector depends on
+    // the row's direction only; the new diagonal `α` is scaled back at the end.
+    let big = <T as Float>::max_value() / c::<T>(8.0);
+    let tiny = <T as Float>::min_positive_value() / eps::<T>();
+    let mut unscale = T::one();
+    if !(sigma <= big && sigma >= tiny) {
+        let m = (i..N)
+            .map(|k| Float::abs(a[(i, k)]))
+            .chain((0..N).map(|k| Float::abs(b[(i, k)])))
+            .fold(T::zero(), Float::max);
+        if m == T::zero() || !m.is_finite() {
+            if !m.is_finite() {
+                // A non-finite row: propagate it (the caller's finiteness check reports it).
+                a[(i, i)] = m;
+            }
+            return;
+        }
+        unscale = Float::powi(
+            c::<T>(2.0),
+            Float::floor(Float::log2(m)).to_i32().unwrap_or(0),
+        );
+        sigma = T::zero();
+        for k in i..N {
+            a[(i, k)] /= unscale;
+            sigma += a[(i, k)] * a[(i, k)];
+        }
+        for k in 0..N {
+            b[(i, k)] /= unscale;
+            sigma += b[(i, k)] * b[(i, k)];
+        }
+    }
     let norm = Float::sqrt(sigma);
     if norm == T::zero() {
         return;
@@ -655,7 +688,7 @@ fn householder_row<T: Scalar, const N: usize>(
             b[(r, k)] -= f * vi;
         }
     }
-    a[(i, i)] = alpha;
+    a[(i, i)] = alpha * unscale;
     for k in i + 1..N {
         a[(i, k)] = T::zero();
     }

@@ -46,7 +46,7 @@ impl<T: Scalar, const W: usize> SpectralDensity<T, W> {
     }
 
     /// Checks finiteness, symmetry and positive semi-definiteness (a full density by
-    /// [`factor_psd`](crate::linalg::factor_psd), the same test every covariance input meets).
+    /// [`factor_psd`], the same test every covariance input meets).
     ///
     /// # Errors
     ///
