@@ -120,7 +120,7 @@ fn the_catalogue_is_refused_or_right_to_its_own_tolerance() {
                     Ok(o) => {
                         let inn = o.innovation();
                         let rel = rel_frobenius(&f.covariance().map(to_f64), &exact);
-                        let tol = match inn.variance_digits {
+                        let tol = match inn.variance_digits() {
                             Some(digits) => {
                                 let digits = to_f64(digits);
                                 let covariance_form =

@@ -57,7 +57,7 @@ pub struct CovarianceFilter<T: Scalar, const N: usize> {
     p: SMatrix<T, N, N>,
     update: CovarianceUpdate,
     mode: UpdateMode,
-    /// `(rcond, variance digits)` of the last accepted update.
+    /// `(rcond, variance margin)` of the last accepted update.
     last: Option<(T, Option<T>)>,
     bounds: Bounds<T>,
 }
@@ -160,7 +160,7 @@ fn s_rounding_bound<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>, h: &SVector
     kestrel_core::scalar::c::<T>((2 * N + 2) as f64) * kestrel_core::scalar::eps::<T>() * w
 }
 
-/// Scalar covariance update on a copy: returns the gain, `s` and the digits left in `s`.
+/// Scalar covariance update on a copy: returns the gain, `s` and its margin `s / bound`.
 fn scalar_update<T: Scalar, const N: usize>(
     p: &mut SMatrix<T, N, N>,
     h: &SVector<T, N>,
@@ -169,7 +169,7 @@ fn scalar_update<T: Scalar, const N: usize>(
 ) -> Result<(SVector<T, N>, T, T), FilterError> {
     let ph = *p * h;
     let s = h.dot(&ph) + r;
-    let digits = check_variance(s, s_rounding_bound(p, h))?;
+    let margin = check_variance(s, s_rounding_bound(p, h))?;
     let k = ph / s;
     match update {
         CovarianceUpdate::Conventional => {
@@ -179,7 +179,7 @@ fn scalar_update<T: Scalar, const N: usize>(
             *p = joseph(p, &h.transpose(), &k, &SMatrix::<T, 1, 1>::new(r));
         }
     }
-    Ok((k, s, digits))
+    Ok((k, s, margin))
 }
 
 impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
@@ -277,7 +277,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
             "update: {:?}",
             self.bounds
         );
-        self.last = Some((inn.rcond, inn.variance_digits));
+        self.last = Some((inn.rcond, inn.variance_margin));
         Ok(UpdateOutcome::Accepted(inn))
     }
 

@@ -29,11 +29,20 @@ pub struct Innovation<T: Scalar, const N: usize, const M: usize> {
     pub nis: T,
     /// Reciprocal condition number `λ_min(S) / λ_max(S)`.
     pub rcond: T,
-    /// For scalar and sequential updates, the fewest significant decimal digits left in any
-    /// scalar innovation variance `s_i`: `log10(s_i / bound_i)`, with `bound_i` the rounding
-    /// error bound of `s_i` derived from the form's own factors (an update with no digit left
-    /// is refused: `FilterError::InnovationVarianceLost`). `None` for batch vector updates.
-    pub variance_digits: Option<T>,
+    /// For scalar and sequential updates, the smallest `s_i / bound_i` over the scalar
+    /// innovation variances `s_i`, with `bound_i` the rounding error bound of `s_i` derived
+    /// from the form's own factors: above 1 (an update with no digit left is refused,
+    /// `FilterError::InnovationVarianceLost`), and `10^d` with `d` the significant decimal
+    /// digits left ([`Innovation::variance_digits`]). `None` for batch vector updates.
+    pub variance_margin: Option<T>,
+}
+
+impl<T: Scalar, const N: usize, const M: usize> Innovation<T, N, M> {
+    /// The significant decimal digits left in the least accurate scalar innovation variance,
+    /// `log10` of [`Innovation::variance_margin`].
+    pub fn variance_digits(&self) -> Option<T> {
+        self.variance_margin.map(num_traits::Float::log10)
+    }
 }
 
 /// The outcome of an update that did not fail.

@@ -33,7 +33,7 @@ use crate::traits::{
 pub struct SqrtFilter<T: Scalar, const N: usize> {
     x: SVector<T, N>,
     s: SMatrix<T, N, N>,
-    /// `(rcond, variance digits)` of the last accepted update.
+    /// `(rcond, variance margin)` of the last accepted update.
     last: Option<(T, Option<T>)>,
 }
 
@@ -73,8 +73,8 @@ impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
     }
 }
 
-/// Potter's scalar update on a copy of `S`; returns the gain, `s = φ^T φ + r` and the digits
-/// left in `s`.
+/// Potter's scalar update on a copy of `S`; returns the gain, `s = φ^T φ + r` and its
+/// margin `s / bound`.
 ///
 /// Each computed `φ̂_j` (`φ = S^T h`) is within `γ g_j` of the exact one, `g = |S|^T |h|`,
 /// `γ = (N + 1) ε`; [`variance_bound`] with unit weights bounds the rounding of `φ^T φ` from
@@ -87,12 +87,12 @@ fn potter<T: Scalar, const N: usize>(
     let phi = s.transpose() * h;
     let a_inv = phi.dot(&phi) + r;
     let g = s.abs().transpose() * h.abs();
-    let digits = check_variance(a_inv, variance_bound(&SVector::repeat(T::one()), &phi, &g))?;
+    let margin = check_variance(a_inv, variance_bound(&SVector::repeat(T::one()), &phi, &g))?;
     let a = T::one() / a_inv;
     let gamma = a / (T::one() + Float::sqrt(a * r));
     let sphi = *s * phi;
     *s -= sphi * phi.transpose() * gamma;
-    Ok((sphi * a, a_inv, digits))
+    Ok((sphi * a, a_inv, margin))
 }
 
 impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
@@ -140,7 +140,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
         }
         self.x = x;
         self.s = s;
-        self.last = Some((inn.rcond, inn.variance_digits));
+        self.last = Some((inn.rcond, inn.variance_margin));
         Ok(UpdateOutcome::Accepted(inn))
     }
 
@@ -182,7 +182,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for SqrtFilter<T, N> {
             min_ud_diagonal: None,
             asymmetry: T::zero(),
             innovation_rcond: self.last.map(|l| l.0),
-            innovation_digits: self.last.and_then(|l| l.1),
+            innovation_digits: self.last.and_then(|l| l.1).map(num_traits::Float::log10),
         }
     }
 }

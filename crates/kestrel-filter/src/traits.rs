@@ -177,7 +177,7 @@ pub(crate) struct Measurement<T: Scalar, const N: usize, const M: usize> {
 /// `R` symmetric to rounding and positive definite by its `U D U^T` pivots
 /// ([`factor_psd`], every pivot `> 0`). One place, one verdict: every form in every mode
 /// accepts or refuses the same measurement.
-#[inline]
+#[inline(always)]
 pub(crate) fn measurement<T: Scalar, Mm, const N: usize, const M: usize>(
     model: &Mm,
     op: &Mm::Op,
@@ -215,19 +215,30 @@ where
             whitening: None,
         });
     }
-    let (r, f) = factor_psd(&r, "R").map_err(|e| match e {
+    let (r, l) = whiten(&r)?;
+    Ok(Measurement {
+        h,
+        r,
+        residual,
+        whitening: Some(l),
+    })
+}
+
+/// A full `R` validated and factorised for whitening: the symmetrised `R` and the upper
+/// triangular `L` with `R = L L^T` (out of line: the scalar and diagonal cases never need it).
+#[allow(clippy::type_complexity)]
+#[inline(never)]
+fn whiten<T: Scalar, const M: usize>(
+    r: &SMatrix<T, M, M>,
+) -> Result<(SMatrix<T, M, M>, SMatrix<T, M, M>), FilterError> {
+    let (r, f) = factor_psd(r, "R").map_err(|e| match e {
         CoreError::NegativePivot { .. } => FilterError::NotPositiveDefiniteR,
         other => FilterError::Core(other),
     })?;
     if f.d.iter().any(|d| *d <= T::zero()) {
         return Err(FilterError::NotPositiveDefiniteR);
     }
-    Ok(Measurement {
-        h,
-        r,
-        residual,
-        whitening: Some(f.sqrt()),
-    })
+    Ok((r, f.sqrt()))
 }
 
 /// The batch pre-update analysis: `S = H P H^T + R`, its conditioning, NIS and gain.
@@ -252,7 +263,7 @@ pub(crate) fn batch_analysis<T: Scalar, const N: usize, const M: usize>(
             gain,
             nis,
             rcond,
-            variance_digits: None,
+            variance_margin: None,
         },
         passes(gate, nis),
     ))
@@ -267,12 +278,12 @@ pub(crate) fn passes<T: Scalar>(gate: Option<Gate<T>>, nis: T) -> bool {
 /// The test every scalar update makes of its innovation variance: the computed
 /// `s = h^T P h + r` carries an absolute rounding error of at most `bound` (each form derives
 /// it from its own factors); if `s <= bound`, not one significant digit of `s` is left and the
-/// update would divide by rounding noise. Returns the digits left, `log10(s / bound)`.
+/// update would divide by rounding noise. Returns the margin `s / bound` (`10^digits`).
 #[inline]
 pub(crate) fn check_variance<T: Scalar>(s: T, bound: T) -> Result<T, FilterError> {
     let max = <T as Float>::max_value();
     if s > bound && s <= max {
-        Ok(Float::log10(s / bound))
+        Ok(s / bound)
     } else if s.is_finite() && s > T::zero() {
         Err(FilterError::InnovationVarianceLost {
             variance: to_f64(s),
@@ -311,8 +322,8 @@ pub(crate) struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
     /// The innovation variance `s` of the last scalar (for `M = 1` with its `R`: exactly
     /// `S = h^T P h + r`, so that `P h = K s` needs no further product).
     pub last_s: T,
-    /// The fewest significant digits left in any scalar's `s` ([`check_variance`]).
-    pub digits: T,
+    /// The smallest margin `s / bound` of any scalar ([`check_variance`]).
+    pub margin: T,
 }
 
 /// Sequential processing of a vector measurement as `M` scalar updates, on the caller's copies.
@@ -324,7 +335,7 @@ pub(crate) struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
 /// never needs the `M x M` `S` to be well conditioned: each scalar has
 /// `s_i = h_i^T P h_i + r_i >= r_i > 0`.
 ///
-/// `scalar(h_i, r_i)` updates the form's factor copy and returns `(k_i, s_i, digits_i)`,
+/// `scalar(h_i, r_i)` updates the form's factor copy and returns `(k_i, s_i, margin_i)`,
 /// having checked `s_i` ([`check_variance`]).
 ///
 /// The effective gain: `δ_i = (I - k_i h_i^T) δ_{i-1} + k_i ν̃_i`, so `δ_M = G ν_w` with
@@ -356,7 +367,7 @@ where
     let mut g = SMatrix::<T, N, M>::zeros();
     let mut nis = T::zero();
     let mut last_s = T::zero();
-    let mut digits = <T as Float>::infinity();
+    let mut margin = <T as Float>::infinity();
     for i in 0..M {
         let hi: SVector<T, N> = hw.row(i).transpose();
         // For the first scalar `x = x⁻` and `G = 0`: the correction and the `G` update are
@@ -367,7 +378,7 @@ where
             nuw[i] - hi.dot(&(*x - x0))
         };
         let (k, s, d) = scalar(&hi, rw[i])?;
-        digits = Float::min(digits, d);
+        margin = Float::min(margin, d);
         nis += nu_i * nu_i / s;
         last_s = s;
         *x += k * nu_i;
@@ -398,7 +409,7 @@ where
         gain,
         nis,
         last_s,
-        digits,
+        margin,
     })
 }
 
@@ -420,7 +431,7 @@ pub(crate) fn sequential_innovation<T: Scalar, const N: usize, const M: usize>(
         gain: seq.gain,
         nis: seq.nis,
         rcond: rcond_symmetric(&s),
-        variance_digits: Some(seq.digits),
+        variance_margin: Some(seq.margin),
     }
 }
 
@@ -434,6 +445,6 @@ pub(crate) fn covariance_health<T: Scalar, const N: usize>(
         min_ud_diagonal: None,
         asymmetry: asymmetry(p),
         innovation_rcond: last.map(|l| l.0),
-        innovation_digits: last.and_then(|l| l.1),
+        innovation_digits: last.and_then(|l| l.1).map(Float::log10),
     }
 }

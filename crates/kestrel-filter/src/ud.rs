@@ -38,7 +38,7 @@ pub struct UdFilter<T: Scalar, const N: usize> {
     x: SVector<T, N>,
     u: SMatrix<T, N, N>,
     d: SVector<T, N>,
-    /// `(rcond, variance digits)` of the last accepted update.
+    /// `(rcond, variance margin)` of the last accepted update.
     last: Option<(T, Option<T>)>,
 }
 
@@ -154,8 +154,8 @@ fn phi_times_unit_upper<T: Scalar, const N: usize>(
     out
 }
 
-/// Bierman's scalar update on copies of `U`, `D`; returns the gain, `s` and the digits left
-/// in `s`.
+/// Bierman's scalar update on copies of `U`, `D`; returns the gain, `s` and its margin
+/// `s / bound`.
 ///
 /// `s = α_N = r + Σ_j D_j f_j²` with `f = U^T h`. Each computed `f̂_j` is within `γ g_j` of the
 /// exact `f_j`, `g = |U|^T |h|`, `γ = (N + 1) ε` (twice `γ_N`; Higham, *Accuracy and
@@ -207,8 +207,8 @@ fn bierman<T: Scalar, const N: usize>(
         }
         inv_prev = inv;
     }
-    let digits = check_variance(alpha, bound)?;
-    Ok((b * inv_prev, alpha, digits))
+    let margin = check_variance(alpha, bound)?;
+    Ok((b * inv_prev, alpha, margin))
 }
 
 impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
@@ -273,7 +273,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
         self.x = x;
         self.u = u;
         self.d = d;
-        self.last = Some((inn.rcond, inn.variance_digits));
+        self.last = Some((inn.rcond, inn.variance_margin));
         Ok(UpdateOutcome::Accepted(inn))
     }
 
@@ -315,7 +315,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
             min_ud_diagonal: Some(self.d.min()),
             asymmetry: T::zero(),
             innovation_rcond: self.last.map(|l| l.0),
-            innovation_digits: self.last.and_then(|l| l.1),
+            innovation_digits: self.last.and_then(|l| l.1).map(num_traits::Float::log10),
         }
     }
 }
