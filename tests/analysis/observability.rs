@@ -1,12 +1,12 @@
 //! Observability: analytic cases, similarity invariance, a closed-form Gramian.
 
-use faer::Mat;
-use faer::linalg::solvers::DenseSolveCore;
 use kestrel::analysis::AnalysisError;
 use kestrel::analysis::observability::{
     Segment, Step, correlation, degree_of_observability, gramian, gramian_report,
     observability_matrix, posterior, rank_report, stacked, stripped,
 };
+use kestrel::faer::Mat;
+use kestrel::faer::linalg::solvers::DenseSolveCore;
 use proptest::prelude::*;
 
 fn mat(rows: usize, cols: usize, v: &[f64]) -> Mat<f64> {

@@ -7,10 +7,11 @@
 //! - [`engine`]: the [`Experiment`] trait and the parallel, thread-count-independent [`run`];
 //! - [`stats`]: streaming per-epoch and per-window statistics, NEES consistency bands;
 //! - [`output`]: atomic output directories, CSV series;
-//! - [`plot`]: PNG/SVG figures with an embedded font.
+//! - `plot` (feature `plots`, on by default): PNG/SVG figures with an embedded font.
 
 pub mod engine;
 pub mod output;
+#[cfg(feature = "plots")]
 pub mod plot;
 pub mod seed;
 pub mod stats;
