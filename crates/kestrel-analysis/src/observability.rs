@@ -75,6 +75,26 @@ pub struct RankReport {
     pub weak_ratio: f64,
 }
 
+impl std::fmt::Display for RankReport {
+    /// `rank r of n (condition c, tolerance t); singular values [...]`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let sv: Vec<String> = self
+            .singular_values
+            .iter()
+            .map(|v| format!("{v:.3e}"))
+            .collect();
+        write!(
+            f,
+            "rank {} of {} (condition {:.3e}, tolerance {:.3e}); singular values [{}]",
+            self.rank,
+            self.singular_values.len(),
+            self.condition,
+            self.tolerance,
+            sv.join(", ")
+        )
+    }
+}
+
 fn check_scales(scales: &[f64], n: usize) -> Result<(), AnalysisError> {
     if scales.len() != n {
         return Err(AnalysisError::DimensionMismatch {

@@ -121,10 +121,44 @@ pub trait MeasurementModel<T: Scalar, const N: usize, const M: usize> {
 /// a-priori overflow bound needs on every predict: `||Φ||_∞ = max_i Σ_j |Φ_ij|` and
 /// `Σ_ij |Q_d,ij|`. The fields are private so that they cannot disagree with the matrices.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(try_from = "StepParts<T, N>", into = "StepParts<T, N>")
+)]
 pub struct DiscreteStep<T: Scalar, const N: usize> {
     phi: SMatrix<T, N, N>,
     noise: Noise<T, N>,
     phi_norm: T,
+}
+
+/// What a serialised [`DiscreteStep`] holds: `Φ` and `Q_d`; deserialising runs
+/// [`DiscreteStep::new`], so a stored step is validated like a built one.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(bound(
+    serialize = "T: serde::Serialize",
+    deserialize = "T: serde::Deserialize<'de>"
+))]
+struct StepParts<T: Scalar, const N: usize> {
+    phi: SMatrix<T, N, N>,
+    qd: SMatrix<T, N, N>,
+}
+
+#[cfg(feature = "serde")]
+impl<T: Scalar, const N: usize> TryFrom<StepParts<T, N>> for DiscreteStep<T, N> {
+    type Error = CoreError;
+    fn try_from(p: StepParts<T, N>) -> Result<Self, CoreError> {
+        DiscreteStep::new(p.phi, p.qd)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Scalar, const N: usize> From<DiscreteStep<T, N>> for StepParts<T, N> {
+    fn from(s: DiscreteStep<T, N>) -> Self {
+        let (phi, qd) = s.into_parts();
+        Self { phi, qd }
+    }
 }
 
 /// A validated process noise: `Q_d`, its factors and `Σ |Q_d|`.
@@ -386,6 +420,18 @@ mod tests {
         assert_eq!(s.phi_norm().to_bits(), 9f64.to_bits());
         assert_eq!(s.qd_abs_sum().to_bits(), 7f64.to_bits());
         assert_eq!(s.into_parts(), (phi, qd));
+    }
+
+    /// A serialised step round-trips, and one whose `Q_d` is indefinite does not deserialise.
+    #[cfg(feature = "serde")]
+    #[test]
+    fn a_deserialised_step_is_validated() {
+        let s = DiscreteStep::new(Matrix3::<f64>::identity(), Matrix3::identity() * 0.5).unwrap();
+        let text = serde_json::to_string(&s).unwrap();
+        let back: DiscreteStep<f64, 3> = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, s);
+        let bad = text.replace("0.5", "-0.5");
+        assert!(serde_json::from_str::<DiscreteStep<f64, 3>>(&bad).is_err());
     }
 
     /// `AffineStep::at` gives the matrices `DiscreteStep::new` would get, and a recorded norm

@@ -18,6 +18,7 @@ use crate::error::FilterError;
 
 /// The byproducts of an update, computed before the state is touched.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Innovation<T: Scalar, const N: usize, const M: usize> {
     /// Innovation `ν = z - ẑ(x̂⁻)`.
     pub residual: SVector<T, M>,

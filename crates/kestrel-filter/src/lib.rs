@@ -49,5 +49,37 @@ pub use covariance::{CovarianceFilter, CovarianceUpdate};
 pub use error::FilterError;
 pub use innovation::{Gate, Innovation, UpdateOutcome};
 pub use sqrt::SqrtFilter;
-pub use traits::{FormKind, Health, KalmanFilter, UpdateMode};
+pub use traits::{FormKind, Health, KalmanFilter, UnknownName, UpdateMode};
 pub use ud::UdFilter;
+
+#[cfg(all(test, feature = "serde"))]
+mod serde_tests {
+    use super::*;
+    use nalgebra::{Matrix1, Matrix1x2, Matrix2, Vector1, Vector2};
+
+    /// The serialisable types round-trip through JSON, forms and modes by their identifiers.
+    #[test]
+    fn forms_modes_health_and_innovations_round_trip() {
+        for form in FormKind::ALL {
+            let text = serde_json::to_string(&form).unwrap();
+            assert_eq!(text, format!("\"{}\"", form.id()));
+            assert_eq!(serde_json::from_str::<FormKind>(&text).unwrap(), form);
+        }
+        let mode: UpdateMode = serde_json::from_str("\"sequential\"").unwrap();
+        assert_eq!(mode, UpdateMode::Sequential);
+        let mut kf =
+            AnyFilter::new(FormKind::Ud, Vector2::zeros(), Matrix2::identity(), mode).unwrap();
+        let sensor = kestrel_core::LinearSensor {
+            h: Matrix1x2::new(1.0, 0.0),
+            r: Matrix1::new(0.25),
+        };
+        let out = kf.update(&sensor, &(), &Vector1::new(0.5), None).unwrap();
+        let inn = *out.innovation();
+        let back: Innovation<f64, 2, 1> =
+            serde_json::from_str(&serde_json::to_string(&inn).unwrap()).unwrap();
+        assert_eq!(back, inn);
+        let h = kf.health();
+        let back: Health<f64> = serde_json::from_str(&serde_json::to_string(&h).unwrap()).unwrap();
+        assert_eq!(back, h);
+    }
+}

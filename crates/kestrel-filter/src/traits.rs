@@ -12,6 +12,8 @@ use crate::innovation::{Gate, Innovation, UpdateOutcome, analyse};
 
 /// Which numerical form carries the covariance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum FormKind {
     /// Covariance form with the conventional update `P⁺ = (I - K H) P⁻`.
     Conventional,
@@ -20,6 +22,7 @@ pub enum FormKind {
     /// Bierman-Thornton `U D U^T` factorisation.
     Ud,
     /// Square-root covariance `P = S S^T` (Householder time update, Potter update).
+    #[cfg_attr(feature = "serde", serde(rename = "sqrt"))]
     SquareRoot,
 }
 
@@ -43,8 +46,80 @@ impl FormKind {
     }
 }
 
+impl std::fmt::Display for FormKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.id())
+    }
+}
+
+/// An identifier that names no form or mode; its message lists the known ones.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} {given:?}; known: {known}")]
+pub struct UnknownName {
+    /// `form` or `update mode`.
+    pub what: &'static str,
+    /// The identifier given.
+    pub given: String,
+    /// The known identifiers, comma-separated.
+    pub known: &'static str,
+}
+
+impl std::str::FromStr for FormKind {
+    type Err = UnknownName;
+    /// Parses [`FormKind::id`].
+    ///
+    /// ```
+    /// use kestrel_filter::FormKind;
+    /// assert_eq!("ud".parse::<FormKind>(), Ok(FormKind::Ud));
+    /// assert!("kalman".parse::<FormKind>().unwrap_err().to_string().contains("joseph"));
+    /// ```
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        FormKind::ALL
+            .into_iter()
+            .find(|f| f.id() == s)
+            .ok_or_else(|| UnknownName {
+                what: "form",
+                given: s.to_string(),
+                known: "conventional, joseph, ud, sqrt",
+            })
+    }
+}
+
+impl UpdateMode {
+    /// `batch` or `sequential`.
+    pub fn id(self) -> &'static str {
+        match self {
+            UpdateMode::Batch => "batch",
+            UpdateMode::Sequential => "sequential",
+        }
+    }
+}
+
+impl std::fmt::Display for UpdateMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.id())
+    }
+}
+
+impl std::str::FromStr for UpdateMode {
+    type Err = UnknownName;
+    /// Parses [`UpdateMode::id`].
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [UpdateMode::Batch, UpdateMode::Sequential]
+            .into_iter()
+            .find(|m| m.id() == s)
+            .ok_or_else(|| UnknownName {
+                what: "update mode",
+                given: s.to_string(),
+                known: "batch, sequential",
+            })
+    }
+}
+
 /// How a vector measurement is applied.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum UpdateMode {
     /// All components at once with the `M x M` innovation covariance.
     #[default]
@@ -55,6 +130,7 @@ pub enum UpdateMode {
 
 /// A per-step numerical-health report.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Health<T: Scalar> {
     /// Smallest eigenvalue of the (symmetric part of the) represented covariance.
     pub min_eigenvalue: T,
@@ -70,6 +146,23 @@ pub struct Health<T: Scalar> {
     /// derived from the form's own factors ([`Innovation::variance_digits`]); `None` before
     /// any update and for batch vector updates (whose `rcond` speaks for them).
     pub innovation_digits: Option<T>,
+}
+
+impl<T: Scalar> std::fmt::Display for Health<T> {
+    /// One line: `λ_min …, min D …, asymmetry …, rcond(S) …, digits …` (absent fields as `-`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let opt = |v: Option<T>| v.map_or("-".to_string(), |v| format!("{:.3e}", to_f64(v)));
+        write!(
+            f,
+            "λ_min {:.3e}, min D {}, asymmetry {:.3e}, rcond(S) {}, innovation digits {}",
+            to_f64(self.min_eigenvalue),
+            opt(self.min_ud_diagonal),
+            to_f64(self.asymmetry),
+            opt(self.innovation_rcond),
+            self.innovation_digits
+                .map_or("-".to_string(), |v| format!("{:.1}", to_f64(v)))
+        )
+    }
 }
 
 /// A Kalman filter in some numerical form.

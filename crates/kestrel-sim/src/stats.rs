@@ -449,6 +449,22 @@ pub struct Summary {
     pub run_stats: Vec<RunStat>,
 }
 
+impl std::fmt::Display for Summary {
+    /// A plain-text table: one line per window statistic (variant, channel, window, RMS ± SE,
+    /// predicted σ), after a line with the runs and the seed.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "{} runs, seed {}", self.runs, self.seed)?;
+        for w in &self.window_stats {
+            writeln!(
+                f,
+                "{} {} [{}, {}] s: RMS {:.4} ± {:.4}, predicted σ {:.4}",
+                w.variant, w.channel, w.start, w.end, w.rms, w.rms_se, w.predicted_sigma
+            )?;
+        }
+        Ok(())
+    }
+}
+
 impl Summary {
     /// The window statistic of `(variant, channel)` over window index `w`.
     pub fn window(&self, variant: &str, channel: &str, w: usize) -> Option<&WindowStat> {

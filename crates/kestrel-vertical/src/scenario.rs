@@ -394,18 +394,10 @@ impl Scenario {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let form = FormKind::ALL
-            .into_iter()
-            .find(|f| f.id() == r.form)
-            .ok_or_else(|| {
-                invalid(
-                    "run.form",
-                    format!(
-                        "unknown form {:?}; known: conventional, joseph, ud, sqrt",
-                        r.form
-                    ),
-                )
-            })?;
+        let form: FormKind = r
+            .form
+            .parse()
+            .map_err(|e: kestrel_filter::UnknownName| invalid("run.form", e.to_string()))?;
 
         let rt = &self.rates;
         positive("rates.ins_hz", rt.ins_hz)?;
