@@ -21,7 +21,6 @@ pub mod stats;
 pub use discretise::{Discretised, Discretiser, ErrorEstimate, FirstOrder, Taylor, VanLoan};
 pub use error::CoreError;
 pub use model::{
-    AffineStep, ContinuousModel, DiscreteStep, LinearSensor, LtiModel, MeasurementModel,
-    SpectralDensity,
+    ContinuousModel, DiscreteStep, LinearSensor, LtiModel, MeasurementModel, SpectralDensity,
 };
 pub use scalar::Scalar;

@@ -24,8 +24,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::error::CoreError;
 use crate::linalg::{Udu, abs_sum, all_finite, factor_psd};
-use crate::scalar::{Scalar, c, eps};
-use num_traits::Float;
+use crate::scalar::Scalar;
 
 /// Spectral density of the continuous white noise `w`: diagonal where the physics allows.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -207,15 +206,20 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
         })
     }
 
-    /// A step with a validated noise and a `phi_norm` the caller has bounded: finite and at
-    /// least `||Φ||_∞` (so `Φ` is finite).
-    #[inline(always)]
-    fn with_noise(phi: SMatrix<T, N, N>, noise: Noise<T, N>, phi_norm: T) -> Self {
-        Self {
+    /// The step with another `Φ` and this step's `Q_d` (already validated, with its factors):
+    /// for a family of steps that share their process noise, such as the proposed
+    /// vertical-channel filter's `Φ(h) = Φ0 + h Φ1`, without validating `Q_d` on every step.
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::NonFinite`] naming `Phi` if `phi` is not finite.
+    pub fn with_phi(&self, phi: SMatrix<T, N, N>) -> Result<Self, CoreError> {
+        let phi_norm = inf_norm(&phi).ok_or(CoreError::NonFinite { what: "Phi" })?;
+        Ok(Self {
             phi,
-            noise,
+            noise: self.noise,
             phi_norm,
-        }
+        })
     }
 
     /// The state transition matrix `Φ`.
@@ -236,8 +240,7 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
         &self.noise.factor
     }
 
-    /// `||Φ||_∞ = max_i Σ_j |Φ_ij|`, as computed, or an upper bound on it ([`AffineStep::at`]).
-    /// It may overflow to `+∞` for a finite `Φ` with huge entries; the covariance form then
+    /// `||Φ||_∞ = max_i Σ_j |Φ_ij|`, as computed. It may overflow to `+∞` for a finite `Φ` with huge entries; the covariance form then
     /// checks its result in full.
     #[inline(always)]
     pub fn phi_norm(&self) -> T {
@@ -274,87 +277,6 @@ fn inf_norm<T: Scalar, const N: usize>(phi: &SMatrix<T, N, N>) -> Option<T> {
         rows.iter()
             .fold(T::zero(), |m, &v| if v > m { v } else { m }),
     )
-}
-
-/// A family of steps affine in a scalar operating point `θ`: `Φ(θ) = Φ0 + θ Φ1`, with `Q_d`
-/// independent of `θ` (the proposed vertical-channel filter, exactly, with `θ` the height:
-/// `kestrel_ins::proposed::ProposedModel::affine_step`).
-///
-/// [`AffineStep::at`] builds the step at `θ` without re-reading `Φ(θ)`: `||Φ0||_∞`,
-/// `||Φ1||_∞` and `Σ|Q_d|` are recorded once, and `||Φ(θ)||_∞ <= ||Φ0||_∞ + |θ| ||Φ1||_∞`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AffineStep<T: Scalar, const N: usize> {
-    phi0: SMatrix<T, N, N>,
-    phi1: SMatrix<T, N, N>,
-    base: DiscreteStep<T, N>,
-    phi1_norm: T,
-}
-
-impl<T: Scalar, const N: usize> AffineStep<T, N> {
-    /// The family `Φ0 + θ Φ1`, `Q_d`.
-    ///
-    /// # Errors
-    ///
-    /// As [`DiscreteStep::new`] for `Φ0` and `Q_d`; [`CoreError::NonFinite`] naming `Phi` for
-    /// a non-finite `Φ1`.
-    pub fn new(
-        phi0: SMatrix<T, N, N>,
-        phi1: SMatrix<T, N, N>,
-        qd: SMatrix<T, N, N>,
-    ) -> Result<Self, CoreError> {
-        let base = DiscreteStep::new(phi0, qd)?;
-        let phi1_norm = inf_norm(&phi1).ok_or(CoreError::NonFinite { what: "Phi" })?;
-        Ok(Self {
-            phi0,
-            phi1,
-            base,
-            phi1_norm,
-        })
-    }
-
-    /// `Φ0 = Φ(0)`.
-    pub fn phi0(&self) -> &SMatrix<T, N, N> {
-        &self.phi0
-    }
-
-    /// `Φ1 = Φ(1) - Φ(0)`.
-    pub fn phi1(&self) -> &SMatrix<T, N, N> {
-        &self.phi1
-    }
-
-    /// `Q_d`.
-    pub fn qd(&self) -> &SMatrix<T, N, N> {
-        self.base.qd()
-    }
-
-    /// The step at `θ`; its `Q_d` is the family's, validated once by [`AffineStep::new`].
-    ///
-    /// # Errors
-    ///
-    /// [`CoreError::NonFinite`] naming `Phi` if `Φ0 + θ Φ1` is not finite (a non-finite or
-    /// huge `θ`).
-    ///
-    ///
-    /// Its recorded `||Φ(θ)||_∞` is the bound `(c0 + |θ| c1) (1 + (2N + 8) ε)`, with `c0`, `c1`
-    /// the recorded norms: each computed entry `fl(Φ0_ij + θ Φ1_ij)` is at most
-    /// `(1 + u)² (|Φ0_ij| + |θ| |Φ1_ij|)`, the recorded norms fall short of the exact ones by at
-    /// most a factor `1 - γ_N`, and the bound's own three roundings are at most `(1 + u)` each;
-    /// the factor covers all of them, so the bound is at least the exact norm of the computed
-    /// `Φ(θ)`. A finite bound also proves every entry finite; otherwise `Φ(θ)` is checked
-    /// entry by entry. The covariance form's predict needs the norm on every call, and this
-    /// costs three flops instead of a pass over `Φ(θ)`.
-    #[inline]
-    pub fn at(&self, theta: T) -> Result<DiscreteStep<T, N>, CoreError> {
-        let phi = self.phi0 + self.phi1 * theta;
-        let slack = T::one() + c::<T>((2 * N + 8) as f64) * eps::<T>();
-        let norm = (self.base.phi_norm() + Float::abs(theta) * self.phi1_norm) * slack;
-        let norm = if norm.is_finite() {
-            norm
-        } else {
-            inf_norm(&phi).ok_or(CoreError::NonFinite { what: "Phi" })?
-        };
-        Ok(DiscreteStep::with_noise(phi, self.base.noise, norm))
-    }
 }
 
 /// A linear time-invariant continuous model given by its matrices (`Op = ()`).
@@ -434,44 +356,22 @@ mod tests {
         assert!(serde_json::from_str::<DiscreteStep<f64, 3>>(&bad).is_err());
     }
 
-    /// `AffineStep::at` gives the matrices `DiscreteStep::new` would get, and a recorded norm
-    /// at least the exact `||Φ(θ)||_∞` of the computed `Φ(θ)` (its bound, three flops), and
-    /// within its slack of it where the triangle inequality is attained; a non-finite `θ` is
-    /// an error.
+    /// `with_phi` keeps the validated noise and records the new `Φ`'s norm; a non-finite `Φ`
+    /// is refused.
     #[test]
-    fn affine_step_bounds_the_norm_at_every_point() {
-        // Non-negative, with the largest row sum in row 0 of both: for θ >= 0 the triangle
-        // inequality is an equality, so the bound must be tight there.
-        let phi0 = Matrix3::<f64>::new(1.0, 0.1, 0.5, 0.02, 1.0, 0.3, 0.0, 0.0, 0.9);
-        let phi1 = Matrix3::<f64>::new(1e-3, 2e-3, 1e-3, 0.0, 0.0, 1e-3, 1e-4, 0.0, 0.0);
-        let qd = Matrix3::<f64>::from_diagonal_element(1e-4);
-        let a = AffineStep::new(phi0, phi1, qd).unwrap();
-        for theta in [0.0, 1.0, -1.0, 2980.0, -4.5e5, 1e12, 1e300] {
-            let s = a.at(theta).unwrap();
-            let plain = DiscreteStep::new(phi0 + phi1 * theta, qd).unwrap();
-            assert_eq!(s.phi().map(f64::to_bits), plain.phi().map(f64::to_bits));
-            assert_eq!(s.qd().map(f64::to_bits), qd.map(f64::to_bits));
-            // The ∞-norm of the stored matrix (three terms per row: within 2ε of exact, far
-            // inside the bound's slack of (2N + 8) ε = 14 ε).
-            let exact = (0..3)
-                .map(|i| (0..3).map(|j| s.phi()[(i, j)].abs()).sum::<f64>())
-                .fold(0.0, f64::max);
-            assert!(
-                s.phi_norm() >= exact,
-                "θ = {theta}: {} < {exact}",
-                s.phi_norm()
-            );
-            let loose = exact * (1.0 + 2.0 * 13.0 * f64::EPSILON);
-            if theta >= 0.0 {
-                assert!(s.phi_norm() <= loose, "θ = {theta}: {} loose", s.phi_norm());
-            }
-        }
-        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            assert!(matches!(
-                a.at(bad),
-                Err(CoreError::NonFinite { what: "Phi" })
-            ));
-        }
+    fn with_phi_shares_the_noise() {
+        let qd = Matrix3::<f64>::new(2.0, -1.0, 0.0, -1.0, 3.0, 0.0, 0.0, 0.0, 0.5);
+        let s = DiscreteStep::new(Matrix3::identity(), qd).unwrap();
+        let phi = Matrix3::new(1.0, -2.0, 3.0, -4.0, 5.0, 0.0, 0.5, 0.0, -0.25);
+        let t = s.with_phi(phi).unwrap();
+        assert_eq!(t, DiscreteStep::new(phi, qd).unwrap());
+        assert_eq!(t.phi_norm().to_bits(), 9f64.to_bits());
+        let mut bad = phi;
+        bad[(1, 2)] = f64::NAN;
+        assert!(matches!(
+            s.with_phi(bad),
+            Err(CoreError::NonFinite { what: "Phi" })
+        ));
     }
 
     /// A non-finite entry anywhere is an error naming its matrix; finite entries whose sums

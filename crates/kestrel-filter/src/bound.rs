@@ -20,8 +20,8 @@
 //! error per operation; each bound adds the smallest normal number to cover it.
 //!
 //! The inputs are finite: the stored `x`, `P` (kept so by these checks), `Φ` and `Q_d`
-//! (checked by `DiscreteStep::new`, or proved finite by `AffineStep::at`, whose recorded
-//! `||Φ||_∞` is a finite upper bound), and the update's `K`, `P H^T`, `H`, `R` and residual `ν`,
+//! (checked by `DiscreteStep::new` and `DiscreteStep::with_phi`, which record a finite
+//! `||Φ||_∞`), and the update's `K`, `P H^T`, `H`, `R` and residual `ν`,
 //! whose magnitude sums `σ(·)` ([`abs_sum`], NaN-propagating) enter the bounds, so that a
 //! non-finite one makes the bound non-finite.
 //!

@@ -34,7 +34,7 @@
 
 use kestrel_core::scalar::c;
 use kestrel_core::{
-    AffineStep, ContinuousModel, CoreError, Discretiser, Scalar, SpectralDensity, VanLoan,
+    ContinuousModel, CoreError, DiscreteStep, Discretiser, Scalar, SpectralDensity, VanLoan,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -70,10 +70,57 @@ impl ProposedModel {
     }
 
     /// `(Φ0, Φ1, Q_d)` with `Φ(h) = Φ0 + h Φ1` exactly (see the module documentation).
+    ///
+    /// # Errors
+    ///
+    /// As [`VanLoan`]'s discretisation of the model at `h = 0` and `h = 1`.
     pub fn affine_step<T: Scalar>(&self, dt: T) -> Result<AffineStep<T, 5>, CoreError> {
         let d0 = VanLoan.discretise_model(self, &T::zero(), dt)?;
         let d1 = VanLoan.discretise_model(self, &T::one(), dt)?;
-        AffineStep::new(*d0.step.phi(), d1.step.phi() - d0.step.phi(), *d0.step.qd())
+        let phi1 = d1.step.phi() - d0.step.phi();
+        if !phi1.iter().all(|v| v.is_finite()) {
+            return Err(CoreError::NonFinite { what: "Phi" });
+        }
+        Ok(AffineStep {
+            base: d0.step,
+            phi1,
+        })
+    }
+}
+
+/// The proposed filter's steps over one baro interval, `Φ(h) = Φ0 + h Φ1` with one `Q_d`
+/// (module documentation): `Q_d` is validated once, each step costs a scaled matrix addition.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AffineStep<T: Scalar, const N: usize> {
+    base: DiscreteStep<T, N>,
+    phi1: SMatrix<T, N, N>,
+}
+
+impl<T: Scalar, const N: usize> AffineStep<T, N> {
+    /// `Φ0 = Φ(0)`.
+    pub fn phi0(&self) -> &SMatrix<T, N, N> {
+        self.base.phi()
+    }
+
+    /// `Φ1 = Φ(1) - Φ(0)`.
+    pub fn phi1(&self) -> &SMatrix<T, N, N> {
+        &self.phi1
+    }
+
+    /// `Q_d`.
+    pub fn qd(&self) -> &SMatrix<T, N, N> {
+        self.base.qd()
+    }
+
+    /// The step at `h`.
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::NonFinite`] naming `Phi` if `Φ0 + h Φ1` is not finite (a non-finite or
+    /// huge `h`).
+    #[inline]
+    pub fn at(&self, h: T) -> Result<DiscreteStep<T, N>, CoreError> {
+        self.base.with_phi(self.base.phi() + self.phi1 * h)
     }
 }
 

@@ -7,13 +7,13 @@
 //!
 //! Validation names the offending field (`rates.gps_hz: ...`) and never panics.
 
-use kestrel_core::{AffineStep, DiscreteStep, Discretiser, VanLoan};
+use kestrel_core::{DiscreteStep, Discretiser, VanLoan};
 use kestrel_filter::FormKind;
 use kestrel_ins::channel::BaroHold;
 use kestrel_ins::constants::EARTH_RADIUS;
 use kestrel_ins::conventional::ConventionalModel;
 use kestrel_ins::gains::{LoopGains, LoopOrder};
-use kestrel_ins::proposed::ProposedModel;
+use kestrel_ins::proposed::{AffineStep, ProposedModel};
 use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
 use kestrel_ins::sensors::{check_positive_sigma, check_sigma};
 use kestrel_ins::trajectory::{Segment, Trajectory};
