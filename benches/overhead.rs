@@ -1,7 +1,7 @@
 //! What safety costs: the same 5-state predict (`Φ x`, `Φ P Φ^T + Q_d`) as raw products (the
 //! full product, and the mirrored upper triangle kestrel computes); with the finiteness check
 //! of the result and the temporaries that make commit-or-nothing possible (the covariance
-//! form's check before session 6); through `CovarianceFilter` (whose magnitude bounds prove
+//! form's check before its magnitude bounds); through `CovarianceFilter` (whose magnitude bounds prove
 //! most results finite without reading them); and through `AnyFilter` (run-time form
 //! selection).
 //!

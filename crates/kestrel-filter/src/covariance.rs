@@ -135,9 +135,9 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
 /// slightly asymmetric is treated exactly as the full product would treat it.
 ///
 /// Always inlined: `update` is fused into the caller's loop, and an out-of-line call there, even
-/// on the branch a conventional filter never takes, cost 6 ns per conventional step on the
-/// 5-state bench (66 → 60 ns when inlined; presumably because every `xmm` register is
-/// caller-saved, so the loop keeps fewer values in registers around the call).
+/// on the branch a conventional filter never takes, slows the conventional step measurably
+/// (every `xmm` register is caller-saved, so the loop keeps fewer values in registers around
+/// the call; `docs/performance.md`).
 #[inline(always)]
 pub(crate) fn joseph<T: Scalar, const N: usize, const M: usize>(
     p: &SMatrix<T, N, N>,
@@ -195,7 +195,7 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
         // The new bounds depend only on the stored ones and the step, so they are known before
         // the products: a step they prove finite writes its results straight into the filter,
         // as the hand-written loop does, without holding `P⁻` in registers and on the stack
-        // for a check (`docs/performance.md`, session 6). The rest run out of line, checked.
+        // for a check (`docs/performance.md`). The rest run out of line, checked.
         let bounds = self.bounds.predict(step);
         if !bounds.proven() {
             return self.predict_checked(step);

@@ -216,8 +216,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for UdFilter<T, N> {
         FormKind::Ud
     }
 
-    /// Always inlined, like the covariance form's: as a call from the caller's loop it cost
-    /// about 5 ns of a 130 ns UD step on the 5-state bench.
+    /// Always inlined, like the covariance form's: a call from the caller's loop slows the
+    /// 5-state UD step measurably.
     #[inline(always)]
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
         // Q_d = U_q D_q U_q^T, validated and factorised once when the step was built.

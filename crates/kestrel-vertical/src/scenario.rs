@@ -245,7 +245,7 @@ pub struct Footprint {
 }
 
 impl Footprint {
-    /// The most INS steps a study may take (about a day of CPU time at 10 ns a step).
+    /// The most INS steps a study may take (of the order of a CPU-day).
     pub const MAX_WORK: f64 = 1e13;
 }
 

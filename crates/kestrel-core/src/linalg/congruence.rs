@@ -17,10 +17,8 @@ use crate::scalar::Scalar;
 ///
 /// For `N <= UNROLL_MAX` (16) each column is a fixed-size matrix-vector product whose row
 /// count is a constant (`j + 1`, written out per column), so it is vectorised like the full
-/// product; above, a loop over the columns. On the 5-state bench the conventional step went
-/// from 57.0 to 51.3 ns with this, the covariance form's a-priori bounds and its in-place
-/// predict together, and to 55.2 ns with the full product instead (`docs/performance.md`,
-/// session 6).
+/// product; above, a loop over the columns (the measurements behind this choice:
+/// `docs/performance.md`).
 #[inline(always)]
 pub fn congruence<T: Scalar, const N: usize>(
     phi: &SMatrix<T, N, N>,

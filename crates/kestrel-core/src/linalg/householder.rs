@@ -15,8 +15,8 @@ use crate::scalar::{Scalar, c, eps};
 /// are run by `sweep!` (written out with constant indices for `N <= 16`, a loop above), as in
 /// [`mwgs`].
 ///
-/// Always inlined into its caller (the square-root predict): as an out-of-line call it cost
-/// about 28 ns of a 213 ns square-root step on the 5-state bench (`docs/performance.md`).
+/// Always inlined into its caller (the square-root predict): an out-of-line call slows the
+/// 5-state square-root step measurably (`docs/performance.md`).
 #[inline(always)]
 pub fn householder_lower<T: Scalar, const N: usize>(
     mut a: SMatrix<T, N, N>,

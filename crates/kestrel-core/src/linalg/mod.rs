@@ -32,9 +32,8 @@ pub(crate) const UNROLL_MAX: usize = 16;
 /// monomorphisation, so every loop inside `$body` whose bounds depend on the index gets a
 /// constant trip count and is unrolled, and the steps past `$n` vanish. Above the bound the
 /// same body runs in a plain loop. Both are the same arithmetic in the same order (the tests
-/// compare them bit for bit). On the 5-state bench the UD step went from 118.6 to 97.6 ns
-/// (with [`mwgs_upper`], which it came with) and the square-root step from 180.7 to 174.7 ns
-/// (`docs/performance.md`, session 5).
+/// compare them bit for bit). The UD and square-root steps of the 5-state bench gain from it
+/// (`docs/performance.md`).
 macro_rules! sweep {
     ($n:expr, |$i:ident| $body:expr) => {{
         const { assert!(UNROLL_MAX == 16, "one written-out step per index up to UNROLL_MAX") };

@@ -45,8 +45,8 @@ pub fn mwgs<T: Scalar, const N: usize>(
 /// `w_i -= U_ij w_j` (`j > i`) keep row `i` of `B` zero left of column `i`, so every `B`-part
 /// inner product and update of the pair `(i, j)` starts at column `j`: about half the `B` work.
 ///
-/// Always inlined into its caller (the UD predict, whose `B` is always upper triangular): as
-/// an out-of-line call it cost about 15 ns of a 155 ns UD step on the 5-state bench.
+/// Always inlined into its caller (the UD predict, whose `B` is always upper triangular): an
+/// out-of-line call slows the 5-state UD step measurably (`docs/performance.md`).
 #[inline(always)]
 pub fn mwgs_upper<T: Scalar, const N: usize>(
     a: SMatrix<T, N, N>,

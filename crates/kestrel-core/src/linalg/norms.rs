@@ -56,8 +56,7 @@ pub fn abs_sum<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) 
 /// [`all_finite`] takes `L = 2` for up to 32 entries and `L = 8` above. One register does the
 /// fewest instructions, which decides a small fused step; but its adds form one dependency
 /// chain of `len / 2` adds, which decides a large matrix checked alone (`L = 2` for all sizes
-/// made the out-of-line f64 predict at n = 15 take 935 ns, against 868 ns with this choice, and
-/// no size gained from it; `docs/performance.md`).
+/// made the large out-of-line predicts slower and no size faster; `docs/performance.md`).
 #[inline(always)]
 fn sum_lanes<T: Scalar, const L: usize>(s: &[T]) -> T {
     let mut acc = [T::zero(); L];
