@@ -13,7 +13,7 @@ use crate::scalar::{Scalar, c, eps};
 /// Row `i` is reduced with one reflector acting on the active columns (columns `i..N` of `A`
 /// and all of `B`); rows above `i` are zero there already. Golub & Van Loan §5.1. The rows
 /// are run by `sweep!` (written out with constant indices for `N <= 16`, a loop above), as in
-/// [`mwgs`].
+/// [`mwgs`](super::mwgs).
 ///
 /// Always inlined into its caller (the square-root predict): an out-of-line call slows the
 /// 5-state square-root step measurably (`docs/performance.md`).
