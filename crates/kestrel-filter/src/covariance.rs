@@ -101,12 +101,6 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
         Self::new(x, p, CovarianceUpdate::Joseph, UpdateMode::Batch)
     }
 
-    /// The same filter with another vector-update mode.
-    pub fn with_mode(mut self, mode: UpdateMode) -> Self {
-        self.mode = mode;
-        self
-    }
-
     /// The predict when the bounds do not prove its result finite: on copies, checked.
     #[cold]
     #[inline(never)]
