@@ -131,7 +131,7 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
 /// Always inlined: `update` is fused into the caller's loop, and an out-of-line call there, even
 /// on the branch a conventional filter never takes, slows the conventional step measurably
 /// (every `xmm` register is caller-saved, so the loop keeps fewer values in registers around
-/// the call; `docs/performance.md`).
+/// the call; measured where it was introduced, in the git history).
 #[inline(always)]
 pub(crate) fn joseph<T: Scalar, const N: usize, const M: usize>(
     p: &SMatrix<T, N, N>,
@@ -189,7 +189,8 @@ impl<T: Scalar, const N: usize> KalmanFilter<T, N> for CovarianceFilter<T, N> {
         // The new bounds depend only on the stored ones and the step, so they are known before
         // the products: a step they prove finite writes its results straight into the filter,
         // as the hand-written loop does, without holding `P⁻` in registers and on the stack
-        // for a check (`docs/performance.md`). The rest run out of line, checked.
+        // for a check (measured where it was introduced, in the git history). The rest run out
+        // of line, checked.
         let bounds = self.bounds.predict(step);
         if !bounds.proven() {
             return self.predict_checked(step);

@@ -89,7 +89,7 @@ impl<T: Scalar> Gate<T> {
 pub(crate) enum SSolver<T: Scalar, const M: usize> {
     /// The scalar `s` itself: `S^{-1} B = B / s`. Dividing, rather than multiplying by a stored
     /// `1/s`, rounds once instead of twice and keeps one multiply off the gain's dependency
-    /// chain (`docs/performance.md`).
+    /// chain (measured where it was introduced, in the git history).
     Scalar(T),
     /// The Cholesky factor of `S`.
     Cholesky(Cholesky<T, nalgebra::Const<M>>),

@@ -18,7 +18,7 @@ use crate::scalar::Scalar;
 /// For `N <= UNROLL_MAX` (16) each column is a fixed-size matrix-vector product whose row
 /// count is a constant (`j + 1`, written out per column), so it is vectorised like the full
 /// product; above, a loop over the columns (the measurements behind this choice:
-/// `docs/performance.md`).
+/// measured where it was introduced, in the git history).
 #[inline(always)]
 pub fn congruence<T: Scalar, const N: usize>(
     phi: &SMatrix<T, N, N>,

@@ -16,7 +16,7 @@ use crate::scalar::{Scalar, c, eps};
 /// [`mwgs`](super::mwgs).
 ///
 /// Always inlined into its caller (the square-root predict): an out-of-line call slows the
-/// 5-state square-root step measurably (`docs/performance.md`).
+/// 5-state square-root step measurably (measured where it was introduced, in the git history).
 #[inline(always)]
 pub fn householder_lower<T: Scalar, const N: usize>(
     mut a: SMatrix<T, N, N>,

@@ -33,7 +33,7 @@ pub(crate) const UNROLL_MAX: usize = 16;
 /// constant trip count and is unrolled, and the steps past `$n` vanish. Above the bound the
 /// same body runs in a plain loop. Both are the same arithmetic in the same order (the tests
 /// compare them bit for bit). The UD and square-root steps of the 5-state bench gain from it
-/// (`docs/performance.md`).
+/// (measured where it was introduced, in the git history).
 macro_rules! sweep {
     ($n:expr, |$i:ident| $body:expr) => {{
         const { assert!(UNROLL_MAX == 16, "one written-out step per index up to UNROLL_MAX") };

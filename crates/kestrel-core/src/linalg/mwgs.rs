@@ -46,7 +46,7 @@ pub fn mwgs<T: Scalar, const N: usize>(
 /// inner product and update of the pair `(i, j)` starts at column `j`: about half the `B` work.
 ///
 /// Always inlined into its caller (the UD predict, whose `B` is always upper triangular): an
-/// out-of-line call slows the 5-state UD step measurably (`docs/performance.md`).
+/// out-of-line call slows the 5-state UD step measurably (measured where it was introduced, in the git history).
 #[inline(always)]
 pub fn mwgs_upper<T: Scalar, const N: usize>(
     a: SMatrix<T, N, N>,

@@ -56,7 +56,7 @@ pub fn abs_sum<T: Scalar, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) 
 /// [`all_finite`] takes `L = 2` for up to 32 entries and `L = 8` above. One register does the
 /// fewest instructions, which decides a small fused step; but its adds form one dependency
 /// chain of `len / 2` adds, which decides a large matrix checked alone (`L = 2` for all sizes
-/// made the large out-of-line predicts slower and no size faster; `docs/performance.md`).
+/// made the large out-of-line predicts slower and no size faster; measured where it was introduced, in the git history).
 #[inline(always)]
 fn sum_lanes<T: Scalar, const L: usize>(s: &[T]) -> T {
     let mut acc = [T::zero(); L];
