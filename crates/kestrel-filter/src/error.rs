@@ -37,7 +37,7 @@ pub enum FilterError {
     NotPositiveDefiniteR,
     /// A UD diagonal element became negative or non-finite.
     #[error("UD diagonal D[{index}] = {value:e} is not a non-negative finite number")]
-    NonPositiveUdDiagonal {
+    NegativeOrNonFiniteUdDiagonal {
         /// Index of the offending element.
         index: usize,
         /// Its value.

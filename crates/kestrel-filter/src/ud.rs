@@ -66,7 +66,7 @@ impl<T: Scalar, const N: usize> UdFilter<T, N> {
     ///
     /// [`FilterError::NonFinite`] for a non-finite state or factor,
     /// [`FilterError::NotUnitUpperTriangular`] for a `U` of another shape,
-    /// [`FilterError::NonPositiveUdDiagonal`] for a negative `D_j`.
+    /// [`FilterError::NegativeOrNonFiniteUdDiagonal`] for a negative `D_j`.
     pub fn from_ud(
         x: SVector<T, N>,
         u: SMatrix<T, N, N>,
@@ -127,7 +127,7 @@ fn check_d<T: Scalar, const N: usize>(d: &SVector<T, N>) -> Result<(), FilterErr
 #[inline(never)]
 fn first_bad_d<T: Scalar, const N: usize>(d: &SVector<T, N>) -> Result<(), FilterError> {
     match d.iter().position(|v| !(v.is_finite() && *v >= T::zero())) {
-        Some(index) => Err(FilterError::NonPositiveUdDiagonal {
+        Some(index) => Err(FilterError::NegativeOrNonFiniteUdDiagonal {
             index,
             value: to_f64(d[index]),
         }),

@@ -4,6 +4,7 @@
 //!
 //! - [`seed`]: one reproducible stream per (master seed, run, noise source), so every variant
 //!   of a run sees the same random numbers (paired comparisons);
+//! - [`record`]: an experiment's [`Layout`] and one run's [`RunRecord`];
 //! - [`engine`]: the [`Experiment`] trait and the parallel, thread-count-independent [`run`];
 //! - [`stats`]: streaming per-epoch and per-window statistics, NEES consistency bands;
 //! - [`output`]: atomic output directories, CSV series;
@@ -13,6 +14,7 @@ pub mod engine;
 pub mod output;
 #[cfg(feature = "plots")]
 pub mod plot;
+pub mod record;
 pub mod seed;
 pub mod stats;
 
@@ -30,6 +32,7 @@ pub fn available_memory() -> f64 {
         .map_or(FALLBACK, |kib| kib * 1024.0)
 }
 
-pub use engine::{CHUNK, Channel, Experiment, Layout, RunRecord, Settings, SimError, run};
+pub use engine::{CHUNK, Experiment, SimError, run};
+pub use record::{Channel, Layout, RunRecord, Settings};
 pub use seed::SeedBank;
 pub use stats::Summary;

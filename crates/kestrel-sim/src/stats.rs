@@ -24,7 +24,7 @@
 use kestrel_core::stats::chi_square_quantile;
 use serde::Serialize;
 
-use crate::engine::{Layout, RunRecord, Settings};
+use crate::record::{Layout, RunRecord, Settings};
 
 /// Running sums over runs.
 #[derive(Debug, Clone)]

@@ -13,6 +13,7 @@ pub mod experiment;
 pub mod observability;
 pub mod report;
 pub mod reproduce;
+pub mod results;
 pub mod scenario;
 pub mod variant;
 

@@ -6,7 +6,7 @@
 
 use serde::Serialize;
 
-use crate::reproduce::TrajectoryResult;
+use crate::results::TrajectoryResult;
 use crate::scenario::Resolved;
 
 /// z-score above which a paired difference is called significant.

@@ -14,11 +14,12 @@
 use std::path::{Path, PathBuf};
 
 use kestrel_sim::output::{OutputError, Replace, Staging, series_csv};
-use kestrel_sim::{Settings, SimError, Summary, plot};
+use kestrel_sim::{Settings, SimError, plot};
 use rayon::prelude::*;
 
 use crate::experiment::{RunError, VerticalExperiment};
 use crate::report;
+pub use crate::results::TrajectoryResult;
 use crate::scenario::{Footprint, Resolved, Scenario};
 use crate::variant::Variant;
 
@@ -30,19 +31,6 @@ pub struct Overrides {
     pub runs: Option<usize>,
     /// Master seed.
     pub seed: Option<u64>,
-}
-
-/// The results of one trajectory.
-#[derive(Debug, Clone)]
-pub struct TrajectoryResult {
-    /// Trajectory name.
-    pub name: String,
-    /// Epoch times, s.
-    pub times: Vec<f64>,
-    /// True height at the epochs, m.
-    pub height: Vec<f64>,
-    /// Monte Carlo summary.
-    pub summary: Summary,
 }
 
 /// Errors of a reproduction.
