@@ -13,7 +13,7 @@
 //! `K3 = 1/T³`; for `T = 5 s`: `0.6, 0.120003, 0.008`, the paper's values. Arbitrary poles `p_i`
 //! give `K1 = -Σ p_i`, `K2 = Σ_{i<j} p_i p_j + 2ω_s²`, `K3 = -Π p_i`.
 
-use nalgebra::{Complex, Matrix2, Matrix3, Schur};
+use nalgebra::{Complex, DMatrix, Schur};
 
 use crate::constants::SCHULER_W2;
 use crate::error::InsError;
@@ -239,27 +239,24 @@ impl LoopGains {
             .enumerate()
             .map(|(k, v)| v / sigma.powi(k as i32 + 1))
             .collect();
-        let roots: Vec<Complex<f64>> = match scaled.as_slice() {
-            [a, b, cc] => {
-                let m = Matrix3::new(-a, -b, -cc, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
-                Schur::try_new(m, f64::EPSILON, MAX_ITERATIONS)
-                    .ok_or(failed.clone())?
-                    .complex_eigenvalues()
-                    .iter()
-                    .map(|t| t * sigma)
-                    .collect()
+        // The companion matrix of the scaled polynomial: its first row `-c_k / σ^k`, ones on
+        // the subdiagonal.
+        let n = scaled.len();
+        let companion = DMatrix::from_fn(n, n, |i, j| {
+            if i == 0 {
+                -scaled[j]
+            } else if i == j + 1 {
+                1.0
+            } else {
+                0.0
             }
-            [a, b] => {
-                let m = Matrix2::new(-a, -b, 1.0, 0.0);
-                Schur::try_new(m, f64::EPSILON, MAX_ITERATIONS)
-                    .ok_or(failed.clone())?
-                    .complex_eigenvalues()
-                    .iter()
-                    .map(|t| t * sigma)
-                    .collect()
-            }
-            _ => return Err(failed),
-        };
+        });
+        let roots: Vec<Complex<f64>> = Schur::try_new(companion, f64::EPSILON, MAX_ITERATIONS)
+            .ok_or(failed.clone())?
+            .complex_eigenvalues()
+            .iter()
+            .map(|t| t * sigma)
+            .collect();
         if !roots.iter().all(|p| p.re.is_finite() && p.im.is_finite()) {
             return Err(failed);
         }
