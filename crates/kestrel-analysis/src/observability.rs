@@ -126,6 +126,22 @@ fn physical(v: &[f64], scales: &[f64]) -> Vec<f64> {
 
 /// Rank analysis of a stacked matrix `o` (`m x n`) with state scales and a weak-subspace
 /// threshold ratio (e.g. `1e-3`).
+///
+/// # Errors
+///
+/// [`AnalysisError`] for an empty or non-finite matrix, scales that do not match its columns
+/// or are not positive, a weak ratio outside `(0, 1)`, or an SVD that does not converge.
+///
+/// ```
+/// use faer::Mat;
+/// use kestrel_analysis::observability::rank_report;
+///
+/// // Position measured, velocity and a bias that enters like the position: rank 2 of 3.
+/// let o = Mat::from_fn(3, 3, |i, j| [[1.0, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 2.0, 1.0]][i][j]);
+/// let r = rank_report(&o, &[1.0, 1.0, 1.0], 1e-3)?;
+/// assert_eq!(r.rank, 2);
+/// # Ok::<(), kestrel_analysis::AnalysisError>(())
+/// ```
 pub fn rank_report(
     o: &Mat<f64>,
     scales: &[f64],

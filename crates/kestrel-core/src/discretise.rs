@@ -134,6 +134,25 @@ fn validate<T: Scalar, const N: usize, const W: usize>(
 /// in `ε`, not an estimate of the order of magnitude. A result whose bound
 /// exceeds `sqrt(ε)` (half the digits) is refused with [`CoreError::Inaccurate`]; a `Φ` or
 /// `Q_d` that overflows with [`CoreError::NonFinite`].
+///
+/// ```
+/// use kestrel_core::{Discretiser, LtiModel, SpectralDensity, VanLoan};
+/// use nalgebra::{Matrix2, Vector1, Vector2};
+///
+/// // Position driven by a Gauss-Markov rate with τ = 1 ms, stepped at 0.1 s: stiff.
+/// let tau: f64 = 1e-3;
+/// let model = LtiModel {
+///     f: Matrix2::new(0.0, 1.0, 0.0, -1.0 / tau),
+///     g: Vector2::new(0.0, 1.0),
+///     qc: SpectralDensity::Diagonal(Vector1::new(1.0)),
+/// };
+/// let d = VanLoan.discretise_model(&model, &(), 0.1)?;
+/// // Q_bb = (q τ / 2)(1 - e^{-2 Δt/τ}): the steady-state variance, to the bound reported.
+/// let qbb = 0.5 * tau;
+/// assert!((d.step.qd()[(1, 1)] - qbb).abs() <= 2.0 * d.error.qd * d.step.qd().norm());
+/// assert!(d.error.qd < 1e-9);
+/// # Ok::<(), kestrel_core::CoreError>(())
+/// ```
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct VanLoan;
 

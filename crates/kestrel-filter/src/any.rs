@@ -24,6 +24,28 @@ pub enum AnyFilter<T: Scalar, const N: usize> {
 impl<T: Scalar, const N: usize> AnyFilter<T, N> {
     /// A filter of the chosen form with prior `(x, P)`; covariance forms use `mode` for vector
     /// updates (the factored forms are always sequential).
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::NonFinite`] for a non-finite state; [`FilterError::Core`] for a `P` that
+    /// is not finite, symmetric to rounding and positive semi-definite
+    /// ([`kestrel_core::linalg::factor_psd`]: the same verdict for every form).
+    ///
+    /// ```
+    /// use kestrel_filter::{AnyFilter, FormKind, KalmanFilter, UpdateMode};
+    /// use nalgebra::{Matrix2, Vector2};
+    ///
+    /// // A variance ratio of 1e-300 is represented exactly by every form.
+    /// let p = Matrix2::new(1.0, 0.0, 0.0, 1e-300);
+    /// for form in FormKind::ALL {
+    ///     let kf = AnyFilter::new(form, Vector2::zeros(), p, UpdateMode::Sequential)?;
+    ///     assert_eq!(kf.covariance()[(1, 1)], 1e-300, "{form}");
+    /// }
+    /// // An indefinite prior is refused by every form alike.
+    /// let bad = Matrix2::new(1.0, 2.0, 2.0, 1.0);
+    /// assert!(FormKind::ALL.iter().all(|&f| AnyFilter::new(f, Vector2::zeros(), bad, UpdateMode::Batch).is_err()));
+    /// # Ok::<(), kestrel_filter::FilterError>(())
+    /// ```
     pub fn new(
         form: FormKind,
         x: SVector<T, N>,

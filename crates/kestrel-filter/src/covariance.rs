@@ -74,6 +74,12 @@ impl<T: Scalar, const N: usize> PartialEq for CovarianceFilter<T, N> {
 
 impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
     /// A filter with the given prior, update formula and vector-update mode.
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::NonFinite`] for a non-finite state; [`FilterError::Core`] for a `P` that
+    /// is not finite, symmetric to rounding and positive semi-definite
+    /// ([`kestrel_core::linalg::factor_psd`]: the same verdict for every form).
     pub fn new(
         x: SVector<T, N>,
         p: SMatrix<T, N, N>,
@@ -92,11 +98,19 @@ impl<T: Scalar, const N: usize> CovarianceFilter<T, N> {
     }
 
     /// Conventional update, batch mode.
+    ///
+    /// # Errors
+    ///
+    /// As [`CovarianceFilter::new`].
     pub fn conventional(x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<Self, FilterError> {
         Self::new(x, p, CovarianceUpdate::Conventional, UpdateMode::Batch)
     }
 
     /// Joseph update, batch mode.
+    ///
+    /// # Errors
+    ///
+    /// As [`CovarianceFilter::new`].
     pub fn joseph(x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<Self, FilterError> {
         Self::new(x, p, CovarianceUpdate::Joseph, UpdateMode::Batch)
     }

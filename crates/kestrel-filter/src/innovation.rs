@@ -78,6 +78,19 @@ pub struct Gate<T: Scalar> {
 impl<T: Scalar> Gate<T> {
     /// The gate that accepts with probability `p` for a consistent filter: the χ²(`dof`)
     /// quantile at `p`.
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::Core`] for `dof = 0` or `p` outside `(0, 1)`.
+    ///
+    /// ```
+    /// use kestrel_filter::Gate;
+    /// // The 99% gate of a scalar measurement: 6.63 (a 2.58 σ innovation).
+    /// let g = Gate::<f64>::chi_square(1, 0.99)?;
+    /// assert!((g.threshold - 6.635).abs() < 1e-3);
+    /// assert!(Gate::<f64>::chi_square(1, 1.0).is_err());
+    /// # Ok::<(), kestrel_filter::FilterError>(())
+    /// ```
     pub fn chi_square(dof: usize, p: f64) -> Result<Self, FilterError> {
         let q = kestrel_core::stats::chi_square_quantile(dof as f64, p)?;
         Ok(Self { threshold: c(q) })

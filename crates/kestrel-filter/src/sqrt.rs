@@ -39,6 +39,12 @@ pub struct SqrtFilter<T: Scalar, const N: usize> {
 
 impl<T: Scalar, const N: usize> SqrtFilter<T, N> {
     /// A filter with prior `(x, P)`; a square root of `P` is taken once here.
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::NonFinite`] for a non-finite state; [`FilterError::Core`] for a `P` that
+    /// is not finite, symmetric to rounding and positive semi-definite
+    /// ([`kestrel_core::linalg::factor_psd`]: the same verdict for every form).
     pub fn new(x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<Self, FilterError> {
         let Prior { x, factor, .. } = validate_prior(&x, &p)?;
         Ok(Self {

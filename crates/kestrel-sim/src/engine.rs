@@ -61,6 +61,46 @@ fn fold<E: std::error::Error>(
 }
 
 /// Runs the experiment; `progress(done, total)` is called after each chunk is folded.
+///
+/// # Errors
+///
+/// [`SimError::Settings`] for zero runs, [`SimError::ThreadPool`] if the pool cannot be built,
+/// [`SimError::Run`] with the first failed run in run order.
+///
+/// ```
+/// use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank, Settings, run};
+/// use rand::Rng;
+///
+/// /// One variant, one channel, two epochs: errors drawn from N(0, 1)-ish uniform noise.
+/// struct Coin;
+/// impl Experiment for Coin {
+///     type Error = std::convert::Infallible;
+///     fn layout(&self) -> Layout {
+///         Layout {
+///             variants: vec!["coin".into()],
+///             channels: vec![Channel { name: "x".into(), unit: "m".into() }],
+///             times: vec![0.0, 1.0],
+///             nees_dof: vec![0],
+///             run_stats: vec![],
+///         }
+///     }
+///     fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), Self::Error> {
+///         let mut rng = seeds.rng(1);
+///         for k in 0..2 {
+///             out.set(0, 0, k, rng.random_range(-1.0..1.0), 1.0 / 3.0);
+///         }
+///         Ok(())
+///     }
+/// }
+///
+/// let settings = Settings { runs: 400, seed: 7, threads: 2, windows: vec![(0.0, 1.0)] };
+/// let summary = run(&Coin, &settings, |_, _| {})?;
+/// // A uniform error on [-1, 1] has RMS 1/sqrt(3) ≈ 0.577; 800 samples put the estimate
+/// // within a few percent.
+/// let w = summary.window("coin", "x", 0).unwrap();
+/// assert!((w.rms - 0.577).abs() < 0.05, "{}", w.rms);
+/// # Ok::<(), kestrel_sim::SimError<std::convert::Infallible>>(())
+/// ```
 pub fn run<X: Experiment>(
     experiment: &X,
     settings: &Settings,
