@@ -345,8 +345,9 @@ pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Cla
             "> **{} figures below are not finite numbers** (shown as NaN or inf). A filter's covariance was not positive definite at some epoch, or an error overflowed; these cells carry no information:\n",
             bad.len()
         ));
+        s.push_str(">\n");
         for b in &bad {
-            s.push_str(&format!(">\n> - {b}\n"));
+            s.push_str(&format!("> - {b}\n"));
         }
         s.push('\n');
     }
