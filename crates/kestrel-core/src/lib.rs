@@ -10,6 +10,7 @@
 //! Joseph, UD, square root) that will carry their covariance. That separation is what lets one
 //! model run through every form in `kestrel-filter` unchanged.
 
+pub mod check;
 pub mod discretise;
 pub mod error;
 pub mod linalg;

@@ -35,25 +35,11 @@ pub trait ScalarProcess {
 }
 
 fn positive(name: &'static str, v: f64) -> Result<f64, CoreError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(CoreError::InvalidParameter {
-            name,
-            reason: "must be finite and > 0",
-        })
-    }
+    crate::check::positive(v).map_err(|reason| CoreError::InvalidParameter { name, reason })
 }
 
 fn non_negative(name: &'static str, v: f64) -> Result<f64, CoreError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(CoreError::InvalidParameter {
-            name,
-            reason: "must be finite and >= 0",
-        })
-    }
+    crate::check::non_negative(v).map_err(|reason| CoreError::InvalidParameter { name, reason })
 }
 
 /// First-order Gauss-Markov process `ẋ = -x/τ + w`, `E[w(t) w(s)] = q δ(t-s)`.

@@ -40,14 +40,7 @@ pub struct LoopGains {
 }
 
 fn finite_positive(name: &'static str, v: f64) -> Result<f64, InsError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(InsError::InvalidParameter {
-            name,
-            reason: "must be finite and > 0",
-        })
-    }
+    kestrel_core::check::positive(v).map_err(|reason| InsError::InvalidParameter { name, reason })
 }
 
 impl LoopGains {

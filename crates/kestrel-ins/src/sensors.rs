@@ -18,36 +18,27 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::InsError;
 
-/// A standard deviation that may be zero: finite, `>= 0`, and with a finite square (the
-/// models use `σ²`).
+/// A standard deviation that may be zero ([`kestrel_core::check::sigma`]), named in the error.
+///
+/// # Errors
+///
+/// [`InsError::InvalidParameter`] naming `name`.
 pub fn check_sigma(name: &'static str, v: f64) -> Result<(), InsError> {
-    if !(v.is_finite() && v >= 0.0) {
-        return Err(InsError::InvalidParameter {
-            name,
-            reason: "must be finite and >= 0",
-        });
-    }
-    if !(v * v).is_finite() {
-        return Err(InsError::InvalidParameter {
-            name,
-            reason: "is so large that its square overflows",
-        });
-    }
-    Ok(())
+    kestrel_core::check::sigma(v)
+        .map(|_| ())
+        .map_err(|reason| InsError::InvalidParameter { name, reason })
 }
 
-/// A standard deviation that must be positive (a measurement noise a filter divides by):
-/// [`check_sigma`], and a square that is a positive normal number (a `σ` of `1e-300` squares
-/// to zero).
+/// A standard deviation a filter divides by ([`kestrel_core::check::positive_sigma`]), named in
+/// the error.
+///
+/// # Errors
+///
+/// [`InsError::InvalidParameter`] naming `name`.
 pub fn check_positive_sigma(name: &'static str, v: f64) -> Result<(), InsError> {
-    check_sigma(name, v)?;
-    if v * v < f64::MIN_POSITIVE {
-        return Err(InsError::InvalidParameter {
-            name,
-            reason: "must be > 0 with a square that does not underflow (at least 1.5e-154)",
-        });
-    }
-    Ok(())
+    kestrel_core::check::positive_sigma(v)
+        .map(|_| ())
+        .map_err(|reason| InsError::InvalidParameter { name, reason })
 }
 
 /// Barometer error parameters (eq. 2).
@@ -91,12 +82,12 @@ impl Barometer {
         check_sigma("baro.bias_driving_sigma", self.bias_driving_sigma)?;
         check_sigma("baro.bias_initial_sigma", self.bias_initial_sigma)?;
         check_sigma("baro.scale_sigma", self.scale_sigma)?;
-        if !(self.bias_tau.is_finite() && self.bias_tau > 0.0) {
-            return Err(InsError::InvalidParameter {
+        kestrel_core::check::positive(self.bias_tau).map_err(|reason| {
+            InsError::InvalidParameter {
                 name: "baro.bias_tau",
-                reason: "must be finite and > 0",
-            });
-        }
+                reason,
+            }
+        })?;
         Ok(())
     }
 

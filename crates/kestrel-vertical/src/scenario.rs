@@ -314,14 +314,9 @@ const MAX_HEIGHT: f64 = 1e8;
 const MAX_SPEED: f64 = 1e6;
 
 fn positive(field: &str, v: f64) -> Result<(), ScenarioError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(invalid(
-            field,
-            format!("must be a finite number > 0, got {v}"),
-        ))
-    }
+    kestrel_core::check::positive(v)
+        .map(|_| ())
+        .map_err(|reason| invalid(field, format!("{reason}, got {v}")))
 }
 
 impl Scenario {
