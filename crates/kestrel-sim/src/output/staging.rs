@@ -292,14 +292,25 @@ pub fn recover(parent: &Path) {
     }
 }
 
-/// Creates a fresh directory `parent/PREFIX NAME . PID . K` for the first free `K`.
-fn fresh_dir(parent: &Path, prefix: &str, name: &OsString) -> Result<PathBuf, OutputError> {
+/// The names `parent/PREFIX NAME . PID . K` of this process, for `K = 0, 1, …`.
+fn reserved_names<'a>(
+    parent: &'a Path,
+    prefix: &'a str,
+    name: &'a OsString,
+) -> impl Iterator<Item = PathBuf> + 'a {
     let pid = std::process::id();
-    for k in 0u32.. {
+    (0u32..).map(move |k| {
         let mut file = OsString::from(prefix);
         file.push(name);
         file.push(format!(".{pid}.{k}"));
-        let dir = parent.join(file);
+        parent.join(file)
+    })
+}
+
+/// Creates a fresh directory at the first free reserved name (`mkdir` fails rather than reuse
+/// an existing path).
+fn fresh_dir(parent: &Path, prefix: &str, name: &OsString) -> Result<PathBuf, OutputError> {
+    for dir in reserved_names(parent, prefix, name) {
         match fs::create_dir(&dir) {
             Ok(()) => return Ok(dir),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
@@ -309,16 +320,9 @@ fn fresh_dir(parent: &Path, prefix: &str, name: &OsString) -> Result<PathBuf, Ou
     unreachable!("u32 staging counter exhausted")
 }
 
-/// A free name `parent/PREFIX NAME . PID . K` (nothing is created).
+/// The first free reserved name (nothing is created).
 fn free_name(parent: &Path, prefix: &str, name: &OsString) -> PathBuf {
-    let pid = std::process::id();
-    (0u32..)
-        .map(|k| {
-            let mut file = OsString::from(prefix);
-            file.push(name);
-            file.push(format!(".{pid}.{k}"));
-            parent.join(file)
-        })
+    reserved_names(parent, prefix, name)
         .find(|p| fs::symlink_metadata(p).is_err())
         .unwrap_or_else(|| unreachable!("u32 name counter exhausted"))
 }
