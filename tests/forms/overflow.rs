@@ -1,9 +1,6 @@
-//! Results near overflow: the covariance form proves most steps finite by its a-priori
-//! magnitude bounds (`kestrel_filter`'s `bound` module) and checks the others. A step whose
-//! bound proves nothing must still be committed when its result is finite, and a step that
-//! overflows after steps the bounds proved must still be caught, leaving the filter unchanged.
-//! (Debug builds also assert, after every step, that the stored values are within their
-//! bounds, so every test running a covariance filter checks them.)
+//! Results near overflow: the driver checks every result finite before committing it. A step
+//! with huge inputs must still be committed when its result is finite, and a step that
+//! overflows must be caught, leaving the filter unchanged.
 
 use kestrel::core::DiscreteStep;
 use kestrel::filter::{
@@ -32,8 +29,8 @@ fn covariance_filters(x: Vector2<f64>, p: Matrix2<f64>) -> Vec<Predict> {
     out
 }
 
-/// `Φ = 1e150 I` from `P = I`: the first predict (`P = 1e300 I`) is proved finite by the
-/// bounds; the second overflows (`1e600`), its bound is infinite, and the check reports it.
+/// `Φ = 1e150 I` from `P = I`: the first predict (`P = 1e300 I`) is finite; the second
+/// overflows (`1e600`) and the check reports it (the state, `1e300`, is still finite).
 #[test]
 fn an_overflow_after_proved_steps_is_caught_and_changes_nothing() {
     let step = DiscreteStep::new(Matrix2::identity() * 1e150, Matrix2::zeros()).unwrap();
@@ -44,9 +41,7 @@ fn an_overflow_after_proved_steps_is_caught_and_changes_nothing() {
         assert!(
             matches!(
                 second,
-                Err(FilterError::NonFinite {
-                    what: "predicted state or covariance"
-                })
+                Err(FilterError::NonFinite { what: "covariance" })
             ),
             "{second:?}"
         );
@@ -60,14 +55,13 @@ fn an_overflow_after_proved_steps_is_caught_and_changes_nothing() {
     }
 }
 
-/// `Φ = [[1, 1e300], [0, 1]]` has `||Φ||_∞² = ∞`, so its bound proves nothing; with `P`'s
-/// second column zero the result `P = diag(1, 0)`, `x = (1, 0)` is finite (exactly), and it
-/// must be committed.
+/// `Φ = [[1, 1e300], [0, 1]]` has `||Φ||_∞² = ∞`, so no magnitude bound proves its result
+/// finite; with `P`'s second column zero the result `P = diag(1, 0)`, `x = (1, 0)` is finite
+/// (exactly), and it must be committed.
 #[test]
-fn a_bound_that_proves_nothing_falls_back_to_the_check() {
+fn a_huge_step_with_a_finite_result_is_committed() {
     let step =
         DiscreteStep::new(Matrix2::<f64>::new(1.0, 1e300, 0.0, 1.0), Matrix2::zeros()).unwrap();
-    assert!((step.phi_norm() * step.phi_norm()).is_infinite());
     let p0 = Matrix2::new(1.0, 0.0, 0.0, 0.0);
     let x0 = Vector2::new(1.0, 0.0);
     for joseph in [false, true] {

@@ -23,7 +23,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::CoreError;
-use crate::linalg::{Udu, abs_sum, all_finite, factor_psd};
+use crate::linalg::{Udu, all_finite, factor_psd};
 use crate::scalar::Scalar;
 
 /// Spectral density of the continuous white noise `w`: diagonal where the physics allows.
@@ -114,11 +114,10 @@ pub trait MeasurementModel<T: Scalar, const N: usize, const M: usize> {
 /// A discrete-time linear step `x_{k+1} = Φ x_k + w_k`, `E[w_k w_k^T] = Q_d`.
 ///
 /// Built only through [`DiscreteStep::new`], which validates `Q_d` once, for every form alike
-/// ([`factor_psd`]: finite, symmetric to rounding, PSD by its `U_q D_q U_q^T` pivots), keeps the
-/// symmetrised `Q_d` and its factors (which the factored forms' time updates use, so that no
-/// predict re-factorises or re-checks it), and records two magnitudes the covariance form's
-/// a-priori overflow bound needs on every predict: `||Φ||_∞ = max_i Σ_j |Φ_ij|` and
-/// `Σ_ij |Q_d,ij|`. The fields are private so that they cannot disagree with the matrices.
+/// ([`factor_psd`]: finite, symmetric to rounding, PSD by its `U_q D_q U_q^T` pivots) and keeps
+/// the symmetrised `Q_d` and its factors (which the factored forms' time updates use, so that no
+/// predict re-factorises or re-checks it). The fields are private so that the factors cannot
+/// disagree with `Q_d`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(
     feature = "serde",
@@ -128,7 +127,6 @@ pub trait MeasurementModel<T: Scalar, const N: usize, const M: usize> {
 pub struct DiscreteStep<T: Scalar, const N: usize> {
     phi: SMatrix<T, N, N>,
     noise: Noise<T, N>,
-    phi_norm: T,
 }
 
 /// What a serialised [`DiscreteStep`] holds: `Φ` and `Q_d`; deserialising runs
@@ -160,22 +158,17 @@ impl<T: Scalar, const N: usize> From<DiscreteStep<T, N>> for StepParts<T, N> {
     }
 }
 
-/// A validated process noise: `Q_d`, its factors and `Σ |Q_d|`.
+/// A validated process noise: `Q_d` and its factors.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Noise<T: Scalar, const N: usize> {
     qd: SMatrix<T, N, N>,
     factor: Udu<T, N>,
-    abs_sum: T,
 }
 
 impl<T: Scalar, const N: usize> Noise<T, N> {
     fn new(qd: &SMatrix<T, N, N>) -> Result<Self, CoreError> {
         let (qd, factor) = factor_psd(qd, "Q_d")?;
-        Ok(Self {
-            qd,
-            factor,
-            abs_sum: abs_sum(&qd),
-        })
+        Ok(Self { qd, factor })
     }
 }
 
@@ -198,11 +191,10 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
     /// # Ok::<(), kestrel_core::CoreError>(())
     /// ```
     pub fn new(phi: SMatrix<T, N, N>, qd: SMatrix<T, N, N>) -> Result<Self, CoreError> {
-        let phi_norm = inf_norm(&phi).ok_or(CoreError::NonFinite { what: "Phi" })?;
+        check_phi(&phi)?;
         Ok(Self {
             phi,
             noise: Noise::new(&qd)?,
-            phi_norm,
         })
     }
 
@@ -214,43 +206,29 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
     ///
     /// [`CoreError::NonFinite`] naming `Phi` if `phi` is not finite.
     pub fn with_phi(&self, phi: SMatrix<T, N, N>) -> Result<Self, CoreError> {
-        let phi_norm = inf_norm(&phi).ok_or(CoreError::NonFinite { what: "Phi" })?;
+        check_phi(&phi)?;
         Ok(Self {
             phi,
             noise: self.noise,
-            phi_norm,
         })
     }
 
     /// The state transition matrix `Φ`.
-    #[inline(always)]
+    #[inline]
     pub fn phi(&self) -> &SMatrix<T, N, N> {
         &self.phi
     }
 
     /// The discrete process noise covariance `Q_d` (symmetric PSD, as validated).
-    #[inline(always)]
+    #[inline]
     pub fn qd(&self) -> &SMatrix<T, N, N> {
         &self.noise.qd
     }
 
     /// The factors `Q_d = U_q D_q U_q^T` (unit upper-triangular `U_q`, `D_q >= 0`).
-    #[inline(always)]
+    #[inline]
     pub fn qd_factor(&self) -> &Udu<T, N> {
         &self.noise.factor
-    }
-
-    /// `||Φ||_∞ = max_i Σ_j |Φ_ij|`, as computed. It may overflow to `+∞` for a finite `Φ` with huge entries; the covariance form then
-    /// checks its result in full.
-    #[inline(always)]
-    pub fn phi_norm(&self) -> T {
-        self.phi_norm
-    }
-
-    /// `Σ_ij |Q_d,ij|`, as computed (at least the largest `|Q_d,ij|`; `+∞` if it overflows).
-    #[inline(always)]
-    pub fn qd_abs_sum(&self) -> T {
-        self.noise.abs_sum
     }
 
     /// The two matrices `(Φ, Q_d)`.
@@ -259,24 +237,13 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
     }
 }
 
-/// `||Φ||_∞ = max_i Σ_j |Φ_ij|` as computed, or `None` if an entry is not finite.
-///
-/// The row sums of `|Φ|` are added column by column (contiguous, so vectorised); they are
-/// finite exactly when the entries are, unless a sum of finite entries overflows (`+∞`), which
-/// the exact test then tells apart.
-fn inf_norm<T: Scalar, const N: usize>(phi: &SMatrix<T, N, N>) -> Option<T> {
-    let mut rows = SVector::<T, N>::zeros();
-    for col in phi.column_iter() {
-        rows += col.abs();
+/// `Φ` finite, or the error naming it.
+fn check_phi<T: Scalar, const N: usize>(phi: &SMatrix<T, N, N>) -> Result<(), CoreError> {
+    if all_finite(phi) {
+        Ok(())
+    } else {
+        Err(CoreError::NonFinite { what: "Phi" })
     }
-    if !all_finite(&rows) && !phi.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    // Every row sum is a sum of magnitudes (no NaN), so the plain maximum is exact.
-    Some(
-        rows.iter()
-            .fold(T::zero(), |m, &v| if v > m { v } else { m }),
-    )
 }
 
 /// A linear time-invariant continuous model given by its matrices (`Op = ()`).
@@ -329,18 +296,12 @@ mod tests {
     use super::*;
     use nalgebra::Matrix3;
 
-    /// The recorded magnitudes against their definitions (exact here: small integers).
+    /// A step gives back the matrices it was built from.
     #[test]
-    fn step_records_its_norms() {
+    fn step_keeps_its_matrices() {
         let phi = Matrix3::<f64>::new(1.0, -2.0, 3.0, -4.0, 5.0, 0.0, 0.5, 0.0, -0.25);
         let qd = Matrix3::<f64>::new(2.0, -1.0, 0.0, -1.0, 3.0, 0.0, 0.0, 0.0, 0.0);
         let s = DiscreteStep::new(phi, qd).unwrap();
-        let inf_norm = (0..3)
-            .map(|i| (0..3).map(|j| phi[(i, j)].abs()).sum::<f64>())
-            .fold(0.0, f64::max);
-        assert_eq!(s.phi_norm().to_bits(), inf_norm.to_bits());
-        assert_eq!(s.phi_norm().to_bits(), 9f64.to_bits());
-        assert_eq!(s.qd_abs_sum().to_bits(), 7f64.to_bits());
         assert_eq!(s.into_parts(), (phi, qd));
     }
 
@@ -356,8 +317,7 @@ mod tests {
         assert!(serde_json::from_str::<DiscreteStep<f64, 3>>(&bad).is_err());
     }
 
-    /// `with_phi` keeps the validated noise and records the new `Φ`'s norm; a non-finite `Φ`
-    /// is refused.
+    /// `with_phi` keeps the validated noise; a non-finite `Φ` is refused.
     #[test]
     fn with_phi_shares_the_noise() {
         let qd = Matrix3::<f64>::new(2.0, -1.0, 0.0, -1.0, 3.0, 0.0, 0.0, 0.0, 0.5);
@@ -365,7 +325,6 @@ mod tests {
         let phi = Matrix3::new(1.0, -2.0, 3.0, -4.0, 5.0, 0.0, 0.5, 0.0, -0.25);
         let t = s.with_phi(phi).unwrap();
         assert_eq!(t, DiscreteStep::new(phi, qd).unwrap());
-        assert_eq!(t.phi_norm().to_bits(), 9f64.to_bits());
         let mut bad = phi;
         bad[(1, 2)] = f64::NAN;
         assert!(matches!(
@@ -375,7 +334,7 @@ mod tests {
     }
 
     /// A non-finite entry anywhere is an error naming its matrix; finite entries whose sums
-    /// overflow are a valid step whose recorded magnitude is `+∞`.
+    /// overflow are a valid step.
     #[test]
     fn step_rejects_non_finite_entries_only() {
         for k in 0..9 {
@@ -395,7 +354,6 @@ mod tests {
             }
         }
         let huge = Matrix3::repeat(f64::MAX);
-        let s = DiscreteStep::new(huge, huge).unwrap();
-        assert!(s.phi_norm().is_infinite() && s.qd_abs_sum().is_infinite());
+        assert!(DiscreteStep::new(huge, Matrix3::identity()).is_ok());
     }
 }

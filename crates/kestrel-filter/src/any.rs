@@ -3,12 +3,10 @@
 use kestrel_core::{DiscreteStep, MeasurementModel, Scalar};
 use nalgebra::{SMatrix, SVector};
 
-use crate::covariance::{CovarianceFilter, CovarianceUpdate};
 use crate::error::FilterError;
+use crate::forms::{CovarianceFilter, CovarianceUpdate, SqrtFilter, UdFilter};
 use crate::innovation::{Gate, UpdateOutcome};
-use crate::sqrt::SqrtFilter;
 use crate::traits::{FormKind, Health, KalmanFilter, UpdateMode};
-use crate::ud::UdFilter;
 
 /// Any of the four numerical forms behind one concrete type.
 #[derive(Debug, Clone, PartialEq)]

@@ -10,10 +10,12 @@
 //! | square root | [`SqrtFilter`] | Householder array | Potter scalar updates |
 //!
 //! A model from `kestrel-core` is written once and runs through every form unchanged.
-//! Every update computes the innovation, `S` and the NIS first ([`Innovation`]), can gate on a
-//! chi-square threshold ([`Gate`]), and commits all or nothing: no result that is not finite is
-//! ever stored (the covariance form proves most of its results finite from magnitude bounds it
-//! carries, and checks the rest). See `docs/forms.md` for the equations, costs and failure modes.
+//! One driver, [`Filter<T, N, F>`](Filter), runs every form `F` ([`Form`]) through the same
+//! pipeline: it linearises and validates each measurement once, computes the innovation, `S`
+//! and the NIS first ([`Innovation`]), can gate on a chi-square threshold ([`Gate`]), checks
+//! every result finite, and commits all or nothing. A form implements only the operations on
+//! its own factors (`forms`); adding one is one file (`docs/architecture.md`, "Adding a form").
+//! See `docs/forms.md` for the equations, costs and failure modes.
 //!
 //! ```
 //! use kestrel_core::{DiscreteStep, MeasurementModel};
@@ -36,21 +38,20 @@
 //! ```
 
 mod any;
-mod bound;
-mod covariance;
 mod error;
+mod form;
+pub mod forms;
 mod innovation;
-mod sqrt;
+mod pipeline;
 mod traits;
-mod ud;
 
 pub use any::AnyFilter;
-pub use covariance::{CovarianceFilter, CovarianceUpdate};
 pub use error::FilterError;
+pub use form::{FactorHealth, Form, Prior, ScalarUpdate, variance_bound};
+pub use forms::{CovarianceFilter, CovarianceUpdate, SqrtFilter, UdFilter};
 pub use innovation::{Gate, Innovation, UpdateOutcome};
-pub use sqrt::SqrtFilter;
+pub use pipeline::Filter;
 pub use traits::{FormKind, Health, KalmanFilter, UnknownName, UpdateMode};
-pub use ud::UdFilter;
 
 #[cfg(all(test, feature = "serde"))]
 mod serde_tests {

@@ -4,31 +4,25 @@
 use nalgebra::SMatrix;
 use num_traits::Float;
 
-use super::UNROLL_MAX;
 use crate::scalar::{Scalar, c, eps};
 
 /// Householder triangularisation from the right: returns lower-triangular `S` with non-negative
 /// diagonal such that `[A B] Θ = [S 0]` for an orthogonal `Θ`, hence `S S^T = A A^T + B B^T`.
 ///
 /// Row `i` is reduced with one reflector acting on the active columns (columns `i..N` of `A`
-/// and all of `B`); rows above `i` are zero there already. Golub & Van Loan §5.1. The rows
-/// are run by `sweep!` (written out with constant indices for `N <= 16`, a loop above), as in
-/// [`mwgs`](super::mwgs).
-///
-/// Always inlined into its caller (the square-root predict): an out-of-line call slows the
-/// 5-state square-root step measurably (measured where it was introduced, in the git history).
-#[inline(always)]
+/// and all of `B`); rows above `i` are zero there already. Golub & Van Loan §5.1.
 pub fn householder_lower<T: Scalar, const N: usize>(
     mut a: SMatrix<T, N, N>,
     mut b: SMatrix<T, N, N>,
 ) -> SMatrix<T, N, N> {
-    sweep!(N, |i| householder_row(i, &mut a, &mut b));
+    for i in 0..N {
+        householder_row(i, &mut a, &mut b);
+    }
     // Zero the strict upper triangle exactly (it is zero up to the writes above).
     a.lower_triangle()
 }
 
 /// Row `i` of [`householder_lower`].
-#[inline(always)]
 fn householder_row<T: Scalar, const N: usize>(
     i: usize,
     a: &mut SMatrix<T, N, N>,
@@ -127,44 +121,14 @@ fn householder_row<T: Scalar, const N: usize>(
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::{assert_same_bits, random_matrix};
+    use super::super::testing::random_matrix;
     use super::*;
     use nalgebra::Matrix3;
 
-    /// [`householder_lower`] as a plain loop over the rows, whatever `N`.
-    fn householder_looped<const N: usize>(
-        mut a: SMatrix<f64, N, N>,
-        mut b: SMatrix<f64, N, N>,
-    ) -> SMatrix<f64, N, N> {
-        for i in 0..N {
-            householder_row(i, &mut a, &mut b);
-        }
-        a.lower_triangle()
-    }
-
-    fn householder_unrolled_equals_looped<const N: usize>() {
-        const { assert!(N <= UNROLL_MAX) };
-        let (a, b) = (
-            random_matrix::<N>(400 + N as u64),
-            random_matrix::<N>(500 + N as u64),
-        );
-        let (got, want) = (householder_lower(a, b), householder_looped(a, b));
-        assert_same_bits(&got, &want, &format!("N = {N}"));
-    }
-
+    /// At a larger `N`, `S S^T` must reproduce `A A^T + B B^T`.
     #[test]
-    fn householder_unrolled_sweep_equals_the_loop() {
-        householder_unrolled_equals_looped::<1>();
-        householder_unrolled_equals_looped::<2>();
-        householder_unrolled_equals_looped::<5>();
-        householder_unrolled_equals_looped::<16>();
-    }
-
-    /// Above `UNROLL_MAX` the loop runs; `S S^T` must reproduce `A A^T + B B^T`.
-    #[test]
-    fn householder_looped_sweep_is_a_square_root() {
+    fn householder_lower_is_a_square_root_at_n_17() {
         const N: usize = 17;
-        const { assert!(N > UNROLL_MAX) };
         let (a, b) = (random_matrix::<N>(5), random_matrix::<N>(6));
         let s = householder_lower(a, b);
         let expect = a * a.transpose() + b * b.transpose();

@@ -9,7 +9,7 @@ pub(crate) fn random_matrix<const N: usize>(seed: u64) -> SMatrix<f64, N, N> {
     SMatrix::from_fn(|_, _| rng.random_range(-1.0..1.0))
 }
 
-/// Non-negative weights for [`mwgs`]: the squares of a random vector.
+/// Non-negative weights for [`mwgs_upper`](super::mwgs_upper): the squares of a random vector.
 pub(crate) fn random_weights<const N: usize>(seed: u64) -> SVector<f64, N> {
     random_matrix::<N>(seed).column(0).map(|v| v * v)
 }

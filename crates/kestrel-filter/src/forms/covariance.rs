@@ -1,0 +1,280 @@
+//! The covariance form: `P` stored as a full matrix, with the conventional or Joseph update.
+//!
+//! Time update: `x⁻ = Φ x`, `P⁻ = Φ P Φ^T + Q_d`.
+//!
+//! Measurement update with `K = P⁻ H^T S^{-1}`, `S = H P⁻ H^T + R`:
+//!
+//! - conventional: `P⁺ = P⁻ - K (H P⁻)` — `O(N² M)`, but loses symmetry and definiteness under
+//!   rounding when `K H P` nearly cancels `P` (Grewal & Andrews, §6.2);
+//! - Joseph: `P⁺ = (I - K H) P⁻ (I - K H)^T + K R K^T` — a sum of PSD terms, so it stays
+//!   symmetric PSD for *any* gain and is first-order insensitive to gain errors (Bucy & Joseph
+//!   1968). `I - K H` is never formed: `B = (I - K H) P⁻ = P⁻ - K (H P⁻)`, then
+//!   `B (I - K H)^T = B - (B H^T) K^T`, the rank-`M` mechanisation of Bierman (1977) — `O(N² M)`
+//!   like the conventional update (about three times its work) instead of the `O(N³)` of two
+//!   full products.
+//!
+//! Both support the batch update and the sequential (scalar-by-scalar) update.
+//! At the optimal gain the two are algebraically equal.
+//!
+//! The time update mirrors the upper triangle of `Φ P Φ^T`
+//! ([`congruence`](kestrel_core::linalg::congruence)), so `P⁻` is exactly symmetric; only the
+//! measurement update can leave rounding-level asymmetry in the stored `P`.
+
+use kestrel_core::linalg::{all_finite, asymmetry, congruence, mahalanobis_sq, min_eigenvalue};
+use kestrel_core::scalar::{c, eps};
+use kestrel_core::{DiscreteStep, Scalar};
+use nalgebra::{SMatrix, SVector};
+
+use crate::error::FilterError;
+use crate::form::{FactorHealth, Form, Prior, ScalarUpdate};
+use crate::pipeline::Filter;
+use crate::traits::{FormKind, UpdateMode};
+
+/// Which covariance update formula to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CovarianceUpdate {
+    /// `P⁺ = P⁻ - K H P⁻`.
+    Conventional,
+    /// `P⁺ = (I - K H) P⁻ (I - K H)^T + K R K^T`.
+    Joseph,
+}
+
+/// The covariance form's factor: `P` itself, and the update formula.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CovarianceForm<T: Scalar, const N: usize> {
+    p: SMatrix<T, N, N>,
+    update: CovarianceUpdate,
+}
+
+impl<T: Scalar, const N: usize> CovarianceForm<T, N> {
+    /// The stored covariance.
+    pub fn p(&self) -> &SMatrix<T, N, N> {
+        &self.p
+    }
+
+    /// The update formula.
+    pub fn update(&self) -> CovarianceUpdate {
+        self.update
+    }
+}
+
+/// A Kalman filter storing the full covariance matrix.
+pub type CovarianceFilter<T, const N: usize> = Filter<T, N, CovarianceForm<T, N>>;
+
+impl<T: Scalar, const N: usize> Filter<T, N, CovarianceForm<T, N>> {
+    /// A filter with the given prior, update formula and vector-update mode.
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::NonFinite`] for a non-finite state; [`FilterError::Core`] for a `P` that
+    /// is not finite, symmetric to rounding and positive semi-definite
+    /// ([`kestrel_core::linalg::factor_psd`]: the same verdict for every form).
+    pub fn new(
+        x: SVector<T, N>,
+        p: SMatrix<T, N, N>,
+        update: CovarianceUpdate,
+        mode: UpdateMode,
+    ) -> Result<Self, FilterError> {
+        Self::with_form(x, p, update, mode)
+    }
+
+    /// Conventional update, batch mode.
+    ///
+    /// # Errors
+    ///
+    /// As [`CovarianceFilter::new`].
+    pub fn conventional(x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<Self, FilterError> {
+        Self::new(x, p, CovarianceUpdate::Conventional, UpdateMode::Batch)
+    }
+
+    /// Joseph update, batch mode.
+    ///
+    /// # Errors
+    ///
+    /// As [`CovarianceFilter::new`].
+    pub fn joseph(x: SVector<T, N>, p: SMatrix<T, N, N>) -> Result<Self, FilterError> {
+        Self::new(x, p, CovarianceUpdate::Joseph, UpdateMode::Batch)
+    }
+
+    /// The stored covariance, by reference.
+    pub fn p(&self) -> &SMatrix<T, N, N> {
+        &self.factors().p
+    }
+}
+
+/// Joseph's update `(I - K H) P (I - K H)^T + K R K^T` without forming `I - K H`:
+/// `B = P - K (H P)`, `P⁺ = B - (B H^T) K^T + (K R) K^T`.
+///
+/// `H P` is computed from `P` itself (not as `(P H^T)^T`), so a stored `P` that rounding has made
+/// slightly asymmetric is treated exactly as the full product would treat it.
+fn joseph<T: Scalar, const N: usize, const M: usize>(
+    p: &SMatrix<T, N, N>,
+    h: &SMatrix<T, M, N>,
+    k: &SMatrix<T, N, M>,
+    r: &SMatrix<T, M, M>,
+) -> SMatrix<T, N, N> {
+    let b = p - k * (h * p);
+    b - (b * h.transpose()) * k.transpose() + (k * r) * k.transpose()
+}
+
+/// The rounding error bound of `s = h^T (P h) + r` as the covariance form computes it:
+/// `|fl(s) - s| <= 2 γ_N |h|^T |P| |h| + u s`, within `(2N + 2) ε |h|^T |P| |h|` (Higham,
+/// *Accuracy and Stability of Numerical Algorithms*, §3.1, for the two inner products; the
+/// `u s` of the last addition cannot make `s` reach the bound alone).
+fn s_rounding_bound<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>, h: &SVector<T, N>) -> T {
+    let ah = h.abs();
+    let w = ah.dot(&(p.abs() * ah));
+    c::<T>((2 * N + 2) as f64) * eps::<T>() * w
+}
+
+impl<T: Scalar, const N: usize> Form<T, N> for CovarianceForm<T, N> {
+    type Options = CovarianceUpdate;
+    const BATCH: bool = true;
+
+    fn from_prior(prior: &Prior<T, N>, update: CovarianceUpdate) -> Self {
+        Self {
+            p: *prior.p(),
+            update,
+        }
+    }
+
+    fn kind(&self) -> FormKind {
+        match self.update {
+            CovarianceUpdate::Conventional => FormKind::Conventional,
+            CovarianceUpdate::Joseph => FormKind::Joseph,
+        }
+    }
+
+    #[inline]
+    fn predict(&self, step: &DiscreteStep<T, N>) -> Self {
+        Self {
+            p: congruence(step.phi(), &self.p, step.qd()),
+            update: self.update,
+        }
+    }
+
+    #[inline]
+    fn cross_covariance<const M: usize>(&self, h: &SMatrix<T, M, N>) -> SMatrix<T, N, M> {
+        self.p * h.transpose()
+    }
+
+    #[inline]
+    fn scalar_update(
+        &mut self,
+        h: &SVector<T, N>,
+        r: T,
+    ) -> Result<ScalarUpdate<T, N>, FilterError> {
+        let ph = self.p * h;
+        let s = h.dot(&ph) + r;
+        let bound = s_rounding_bound(&self.p, h);
+        let k = ph / s;
+        self.p = match self.update {
+            CovarianceUpdate::Conventional => self.p - k * ph.transpose(),
+            CovarianceUpdate::Joseph => {
+                joseph(&self.p, &h.transpose(), &k, &SMatrix::<T, 1, 1>::new(r))
+            }
+        };
+        Ok(ScalarUpdate {
+            gain: k,
+            variance: s,
+            variance_bound: bound,
+        })
+    }
+
+    #[inline]
+    fn batch_update<const M: usize>(
+        &self,
+        h: &SMatrix<T, M, N>,
+        r: &SMatrix<T, M, M>,
+        pht: &SMatrix<T, N, M>,
+        gain: &SMatrix<T, N, M>,
+    ) -> Option<Self> {
+        let p = match self.update {
+            CovarianceUpdate::Conventional => self.p - gain * pht.transpose(),
+            CovarianceUpdate::Joseph => joseph(&self.p, h, gain, r),
+        };
+        Some(Self {
+            p,
+            update: self.update,
+        })
+    }
+
+    #[inline]
+    fn check(&self) -> Result<(), FilterError> {
+        if all_finite(&self.p) {
+            Ok(())
+        } else {
+            Err(FilterError::NonFinite { what: "covariance" })
+        }
+    }
+
+    fn covariance(&self) -> SMatrix<T, N, N> {
+        self.p
+    }
+
+    fn nees(&self, e: &SVector<T, N>) -> Option<T> {
+        mahalanobis_sq(e, &self.p)
+    }
+
+    fn health(&self) -> FactorHealth<T> {
+        FactorHealth {
+            min_eigenvalue: min_eigenvalue(&self.p),
+            min_ud_diagonal: None,
+            asymmetry: asymmetry(&self.p),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::joseph;
+    use nalgebra::SMatrix;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A pseudo-random matrix with entries uniform in [-1, 1).
+    fn matrix<const R: usize, const C: usize>(rng: &mut ChaCha8Rng) -> SMatrix<f64, R, C> {
+        SMatrix::from_fn(|_, _| rng.random_range(-1.0..1.0))
+    }
+
+    /// The rank-`M` mechanisation equals the full-matrix Joseph formula for *any* gain (not
+    /// only the optimal one), to rounding.
+    ///
+    /// Tolerance: each side is a chain of at most `n = 3N + 2M` multiply-adds per entry, so
+    /// each differs from the exact value by at most `γ_n (|A| |P| |A|^T + |K| |R| |K|^T)`
+    /// entrywise, with `|A| = I + |K| |H|` (Higham, *Accuracy and Stability of Numerical
+    /// Algorithms*, §3.5, `γ_n = n ε / (1 - n ε)`); their difference is at most twice that.
+    #[test]
+    fn rank_m_joseph_matches_the_full_product_for_any_gain() {
+        const N: usize = 5;
+        const M: usize = 2;
+        let n = (3 * N + 2 * M) as f64;
+        let gamma = n * f64::EPSILON / (1.0 - n * f64::EPSILON);
+        let mut rng = ChaCha8Rng::seed_from_u64(2004);
+        for case in 0..200 {
+            let a = matrix::<N, N>(&mut rng);
+            let p = a * a.transpose() + SMatrix::<f64, N, N>::identity() * 1e-3;
+            let h = matrix::<M, N>(&mut rng);
+            let k = matrix::<N, M>(&mut rng) * 3.0;
+            let b = matrix::<M, M>(&mut rng);
+            let r = b * b.transpose() + SMatrix::<f64, M, M>::identity();
+
+            let got = joseph(&p, &h, &k, &r);
+            let i_kh = SMatrix::<f64, N, N>::identity() - k * h;
+            let full = i_kh * p * i_kh.transpose() + k * r * k.transpose();
+
+            let abs_a = SMatrix::<f64, N, N>::identity() + k.abs() * h.abs();
+            let bound =
+                abs_a * p.abs() * abs_a.transpose() + k.abs() * r.abs() * k.abs().transpose();
+            let diff = (got - full).abs();
+            let worst = diff.zip_map(&bound, |d, b| d / (2.0 * gamma * b)).max();
+            assert!(
+                worst <= 1.0,
+                "case {case}: difference {worst} x the rounding bound"
+            );
+            // And it is not the conventional update: the gain here is not optimal.
+            let conventional = p - k * (h * p);
+            assert!((got - conventional).norm() > 1e-3 * p.norm(), "case {case}");
+        }
+    }
+}

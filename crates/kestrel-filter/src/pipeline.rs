@@ -1,0 +1,457 @@
+//! The driver: one update pipeline for every numerical form.
+//!
+//! [`Filter<T, N, F>`] owns the state `x` and a form's factors `F` ([`Form`]), and runs the
+//! sequence every form shares:
+//!
+//! ```text
+//! predict:  x⁻ = Φ x,  F⁻ = F.predict(step);  check x⁻, F⁻;  commit both
+//! update:   (H, R, ν) = linearise(model, op, x⁻, z);  validate (once, here)
+//!           batch (M > 1, batch mode, F::BATCH):
+//!               P H^T = F.cross_covariance(H);  S = H P H^T + R;  rcond(S), NIS, K
+//!               gate;  F⁺ = F.batch_update(H, R, P H^T, K);  x⁺ = x⁻ + K ν
+//!           sequential (otherwise):
+//!               whiten a full R (R = L L^T, H ← L^{-1} H, ν ← L^{-1} ν)
+//!               for each scalar i: ν̃_i = ν_i - h_i^T (x - x⁻);  (k_i, s_i) = F.scalar_update(h_i, r_i)
+//!                                  s_i above its rounding bound;  x += k_i ν̃_i
+//!               gate on Σ ν̃_i² / s_i
+//!           check x⁺, F⁺;  commit both, or nothing
+//! ```
+//!
+//! On `Err` or [`UpdateOutcome::Rejected`] the filter is bit-identical to before: every step
+//! works on copies, committed together at the end. A scalar measurement (`M = 1`) takes the
+//! sequential path in either mode: the two are the same computation.
+
+use kestrel_core::linalg::{all_finite, factor_psd, is_diagonal, rcond_symmetric};
+use kestrel_core::scalar::to_f64;
+use kestrel_core::{CoreError, DiscreteStep, MeasurementModel, Scalar};
+use nalgebra::{SMatrix, SVector};
+use num_traits::Float;
+
+use crate::error::FilterError;
+use crate::form::{Form, Prior, ScalarUpdate};
+use crate::innovation::{Gate, Innovation, UpdateOutcome, analyse};
+use crate::traits::{FormKind, Health, KalmanFilter, UpdateMode};
+
+/// A Kalman filter: the state, a form's factors of `P`, and the shared pipeline.
+///
+/// The built-in forms have their own names: [`CovarianceFilter`](crate::CovarianceFilter),
+/// [`UdFilter`](crate::UdFilter), [`SqrtFilter`](crate::SqrtFilter).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Filter<T: Scalar, const N: usize, F: Form<T, N>> {
+    x: SVector<T, N>,
+    form: F,
+    mode: UpdateMode,
+    /// `(rcond, variance margin)` of the last accepted update.
+    last: Option<(T, Option<T>)>,
+}
+
+impl<T: Scalar, const N: usize, F: Form<T, N>> Filter<T, N, F> {
+    /// A filter of form `F` from the prior `(x, P)`, validated once ([`Prior::new`]).
+    /// `mode` chooses how vector measurements are applied; a form without a batch update
+    /// ([`Form::BATCH`]) always applies them sequentially.
+    ///
+    /// # Errors
+    ///
+    /// As [`Prior::new`]: [`FilterError::NonFinite`] for a non-finite state,
+    /// [`FilterError::Core`] for a `P` that is not finite, symmetric to rounding and positive
+    /// semi-definite.
+    pub fn with_form(
+        x: SVector<T, N>,
+        p: SMatrix<T, N, N>,
+        options: F::Options,
+        mode: UpdateMode,
+    ) -> Result<Self, FilterError> {
+        let prior = Prior::new(&x, &p)?;
+        Ok(Self::from_factors(*prior.x(), F::from_prior(&prior, options), mode))
+    }
+
+    /// A filter from a state and factors already checked by the caller (the forms' own
+    /// `from_*` constructors).
+    pub(crate) fn from_factors(x: SVector<T, N>, form: F, mode: UpdateMode) -> Self {
+        let mode = if F::BATCH {
+            mode
+        } else {
+            UpdateMode::Sequential
+        };
+        Self {
+            x,
+            form,
+            mode,
+            last: None,
+        }
+    }
+
+    /// The form's factors.
+    pub fn factors(&self) -> &F {
+        &self.form
+    }
+
+    /// How vector measurements are applied.
+    pub fn mode(&self) -> UpdateMode {
+        self.mode
+    }
+
+    /// The batch path: `S`, its analysis, the gate, `F.batch_update`.
+    #[allow(clippy::type_complexity)]
+    fn batch<const M: usize>(
+        &self,
+        m: &Measurement<T, N, M>,
+        gate: Option<Gate<T>>,
+    ) -> Result<Result<(SVector<T, N>, F, Innovation<T, N, M>), Innovation<T, N, M>>, FilterError>
+    {
+        let pht = self.form.cross_covariance(&m.h);
+        let s = m.h * pht + m.r;
+        let (solver, nis, rcond) = analyse(&m.residual, &s)?;
+        // K = P H^T S^{-1} = (S^{-1} H P)^T: solve, don't invert.
+        let gain = solver.solve(&pht.transpose()).transpose();
+        let inn = Innovation {
+            residual: m.residual,
+            s,
+            gain,
+            nis,
+            rcond,
+            variance_margin: None,
+        };
+        if !passes(gate, nis) {
+            return Ok(Err(inn));
+        }
+        let x = self.x + gain * m.residual;
+        match self.form.batch_update(&m.h, &m.r, &pht, &gain) {
+            Some(f) => Ok(Ok((x, f, inn))),
+            // Not reached: `from_factors` sets sequential mode for a form without a batch
+            // update. Should a form return `None` anyway, the sequential path gives the
+            // same result in exact arithmetic.
+            None => self.sequential(m, gate),
+        }
+    }
+
+    /// The sequential path: whitening, the scalar loop, the gate.
+    #[allow(clippy::type_complexity)]
+    fn sequential<const M: usize>(
+        &self,
+        m: &Measurement<T, N, M>,
+        gate: Option<Gate<T>>,
+    ) -> Result<Result<(SVector<T, N>, F, Innovation<T, N, M>), Innovation<T, N, M>>, FilterError>
+    {
+        let (mut x, mut f) = (self.x, self.form.clone());
+        let seq = sequential(&mut x, m, |h, r| f.scalar_update(h, r))?;
+        // `S` for the byproducts; for a scalar, the last `s` is exactly `h^T P h + r`.
+        let s = if M == 1 {
+            SMatrix::<T, M, M>::from_element(seq.last_s)
+        } else {
+            m.h * self.form.cross_covariance(&m.h) + m.r
+        };
+        let inn = Innovation {
+            residual: m.residual,
+            s,
+            gain: seq.gain,
+            nis: seq.nis,
+            rcond: rcond_symmetric(&s),
+            variance_margin: Some(seq.margin),
+        };
+        if !passes(gate, inn.nis) {
+            return Ok(Err(inn));
+        }
+        Ok(Ok((x, f, inn)))
+    }
+}
+
+impl<T: Scalar, const N: usize, F: Form<T, N>> KalmanFilter<T, N> for Filter<T, N, F> {
+    fn form(&self) -> FormKind {
+        self.form.kind()
+    }
+
+    #[inline]
+    fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
+        let x = *step.phi() * self.x;
+        let f = self.form.predict(step);
+        if !all_finite(&x) {
+            return Err(FilterError::NonFinite {
+                what: "predicted state",
+            });
+        }
+        f.check()?;
+        self.x = x;
+        self.form = f;
+        Ok(())
+    }
+
+    #[inline]
+    fn update<Mm, const M: usize>(
+        &mut self,
+        model: &Mm,
+        op: &Mm::Op,
+        z: &SVector<T, M>,
+        gate: Option<Gate<T>>,
+    ) -> Result<UpdateOutcome<T, N, M>, FilterError>
+    where
+        Mm: MeasurementModel<T, N, M> + ?Sized,
+    {
+        let m = measurement(model, op, &self.x, z)?;
+        let result = if M > 1 && self.mode == UpdateMode::Batch {
+            self.batch(&m, gate)?
+        } else {
+            self.sequential(&m, gate)?
+        };
+        let (x, f, inn) = match result {
+            Ok(accepted) => accepted,
+            Err(rejected) => return Ok(UpdateOutcome::Rejected(rejected)),
+        };
+        if !all_finite(&x) {
+            return Err(FilterError::NonFinite {
+                what: "updated state",
+            });
+        }
+        f.check()?;
+        self.x = x;
+        self.form = f;
+        self.last = Some((inn.rcond, inn.variance_margin));
+        Ok(UpdateOutcome::Accepted(inn))
+    }
+
+    fn state(&self) -> &SVector<T, N> {
+        &self.x
+    }
+
+    fn covariance(&self) -> SMatrix<T, N, N> {
+        self.form.covariance()
+    }
+
+    fn nees(&self, e: &SVector<T, N>) -> Option<T> {
+        self.form.nees(e)
+    }
+
+    /// Checks the indices first (so an error changes nothing), then moves the chosen states
+    /// out of `x`.
+    fn reset(&mut self, states: &[usize]) -> Result<SVector<T, N>, FilterError> {
+        if let Some(&index) = states.iter().find(|&&i| i >= N) {
+            return Err(FilterError::StateIndexOutOfRange {
+                index,
+                dimension: N,
+            });
+        }
+        let mut correction = SVector::<T, N>::zeros();
+        for &i in states {
+            correction[i] = self.x[i];
+            self.x[i] = T::zero();
+        }
+        Ok(correction)
+    }
+
+    fn health(&self) -> Health<T> {
+        let f = self.form.health();
+        Health {
+            min_eigenvalue: f.min_eigenvalue,
+            min_ud_diagonal: f.min_ud_diagonal,
+            asymmetry: f.asymmetry,
+            innovation_rcond: self.last.map(|l| l.0),
+            innovation_digits: self.last.and_then(|l| l.1).map(Float::log10),
+        }
+    }
+}
+
+/// A measurement linearised at the estimate and validated, the start of every update.
+struct Measurement<T: Scalar, const N: usize, const M: usize> {
+    /// `H(op)`.
+    h: SMatrix<T, M, N>,
+    /// `R(op)`, symmetrised.
+    r: SMatrix<T, M, M>,
+    /// `ν = residual(z, ẑ(x̂; op))`.
+    residual: SVector<T, M>,
+    /// `None` for a diagonal `R` (its scalars are used as they are); otherwise the upper
+    /// triangular `L = U_R D_R^{1/2}` with `R = L L^T`, for whitening.
+    whitening: Option<SMatrix<T, M, M>>,
+}
+
+/// Linearises `model` at the estimate and validates what every form and mode needs, in this
+/// order (the first failure is the one reported): `M > 0`; the residual, `H` and `R` finite;
+/// `R` symmetric to rounding and positive definite by its `U D U^T` pivots
+/// ([`factor_psd`], every pivot `> 0`). One place, one verdict: every form in every mode
+/// accepts or refuses the same measurement.
+#[inline]
+fn measurement<T: Scalar, Mm, const N: usize, const M: usize>(
+    model: &Mm,
+    op: &Mm::Op,
+    x: &SVector<T, N>,
+    z: &SVector<T, M>,
+) -> Result<Measurement<T, N, M>, FilterError>
+where
+    Mm: MeasurementModel<T, N, M> + ?Sized,
+{
+    if M == 0 {
+        return Err(FilterError::EmptyMeasurement);
+    }
+    let (h, r, residual) = (
+        model.h(op),
+        model.r(op),
+        model.residual(z, &model.predict(x, op)),
+    );
+    if !all_finite(&residual) {
+        return Err(FilterError::NonFinite { what: "innovation" });
+    }
+    if !all_finite(&h) {
+        return Err(FilterError::NonFinite { what: "H" });
+    }
+    if !all_finite(&r) {
+        return Err(FilterError::NonFinite { what: "R" });
+    }
+    if M == 1 || is_diagonal(&r) {
+        if (0..M).any(|i| r[(i, i)] <= T::zero()) {
+            return Err(FilterError::NotPositiveDefiniteR);
+        }
+        return Ok(Measurement {
+            h,
+            r,
+            residual,
+            whitening: None,
+        });
+    }
+    let (r, l) = whiten(&r)?;
+    Ok(Measurement {
+        h,
+        r,
+        residual,
+        whitening: Some(l),
+    })
+}
+
+/// A full `R` validated and factorised for whitening: the symmetrised `R` and the upper
+/// triangular `L` with `R = L L^T` (out of line: the scalar and diagonal cases never need it).
+#[allow(clippy::type_complexity)]
+#[inline(never)]
+fn whiten<T: Scalar, const M: usize>(
+    r: &SMatrix<T, M, M>,
+) -> Result<(SMatrix<T, M, M>, SMatrix<T, M, M>), FilterError> {
+    let (r, f) = factor_psd(r, "R").map_err(|e| match e {
+        CoreError::NegativePivot { .. } => FilterError::NotPositiveDefiniteR,
+        other => FilterError::Core(other),
+    })?;
+    if f.d.iter().any(|d| *d <= T::zero()) {
+        return Err(FilterError::NotPositiveDefiniteR);
+    }
+    Ok((r, f.sqrt()))
+}
+
+/// Whether the NIS passes the gate.
+fn passes<T: Scalar>(gate: Option<Gate<T>>, nis: T) -> bool {
+    gate.is_none_or(|g| nis <= g.threshold)
+}
+
+/// The test every scalar update makes of its innovation variance: the computed `s` carries an
+/// absolute rounding error of at most `bound` (each form derives it from its own factors); if
+/// `s <= bound`, not one significant digit of `s` is left and the update would divide by
+/// rounding noise. Returns the margin `s / bound` (`10^digits`).
+fn check_variance<T: Scalar>(s: T, bound: T) -> Result<T, FilterError> {
+    let max = <T as Float>::max_value();
+    if s > bound && s <= max {
+        Ok(s / bound)
+    } else if s.is_finite() && s > T::zero() {
+        Err(FilterError::InnovationVarianceLost {
+            variance: to_f64(s),
+            bound: to_f64(bound),
+        })
+    } else {
+        Err(FilterError::NotPositiveDefiniteInnovation {
+            min_eigenvalue: to_f64(s),
+        })
+    }
+}
+
+/// What a sequential pass produces besides the updated copies.
+struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
+    /// The effective gain `K` with `x⁺ = x⁻ + K ν` (equals `P H^T S^{-1}` in exact arithmetic).
+    gain: SMatrix<T, N, M>,
+    /// `Σ_i ν̃_i² / s_i` over the whitened scalars (equals `ν^T S^{-1} ν` in exact arithmetic).
+    nis: T,
+    /// The innovation variance `s` of the last scalar (for `M = 1` with its `R`: exactly
+    /// `S = h^T P h + r`).
+    last_s: T,
+    /// The smallest margin `s / bound` of any scalar ([`check_variance`]).
+    margin: T,
+}
+
+/// Sequential processing of a vector measurement as `M` scalar updates, on the caller's copies.
+///
+/// A non-diagonal `R` is whitened first (`R = L L^T`, `L` from [`measurement`];
+/// `H ← L^{-1} H`, `ν ← L^{-1} ν`, `r_i = 1`). For a linear(ised) model the `i`-th scalar
+/// residual is corrected for the state change the previous scalars made:
+/// `ν̃_i = ν_i - h_i^T (x - x⁻)`; the result equals the batch update in exact arithmetic, but
+/// never needs the `M x M` `S` to be well conditioned: each scalar has
+/// `s_i = h_i^T P h_i + r_i >= r_i > 0`.
+///
+/// `scalar(h_i, r_i)` updates the form's factor copy ([`Form::scalar_update`]); its `s_i` is
+/// tested here against its rounding bound ([`check_variance`]).
+///
+/// The effective gain: `δ_i = (I - k_i h_i^T) δ_{i-1} + k_i ν̃_i`, so `δ_M = G ν_w` with
+/// `G ← (I - k_i h_i^T) G`, column `i` of `G` set to `k_i`; `K = G L^{-1}`.
+#[inline]
+fn sequential<T: Scalar, const N: usize, const M: usize, S>(
+    x: &mut SVector<T, N>,
+    m: &Measurement<T, N, M>,
+    mut scalar: S,
+) -> Result<SequentialResult<T, N, M>, FilterError>
+where
+    S: FnMut(&SVector<T, N>, T) -> Result<ScalarUpdate<T, N>, FilterError>,
+{
+    let (hw, nuw, rw) = match &m.whitening {
+        None => (
+            m.h,
+            m.residual,
+            SVector::<T, M>::from_fn(|i, _| m.r[(i, i)]),
+        ),
+        Some(l) => (
+            l.solve_upper_triangular(&m.h)
+                .ok_or(FilterError::NotPositiveDefiniteR)?,
+            l.solve_upper_triangular(&m.residual)
+                .ok_or(FilterError::NotPositiveDefiniteR)?,
+            SVector::<T, M>::repeat(T::one()),
+        ),
+    };
+    let x0 = *x;
+    let mut g = SMatrix::<T, N, M>::zeros();
+    let mut nis = T::zero();
+    let mut last_s = T::zero();
+    let mut margin = <T as Float>::infinity();
+    for i in 0..M {
+        let hi: SVector<T, N> = hw.row(i).transpose();
+        // For the first scalar `x = x⁻` and `G = 0`: the correction and the `G` update are
+        // exactly zero and skipped (for `M = 1`, the only case, at compile time).
+        let nu_i = if i == 0 {
+            nuw[i]
+        } else {
+            nuw[i] - hi.dot(&(*x - x0))
+        };
+        let ScalarUpdate {
+            gain: k,
+            variance: s,
+            variance_bound,
+        } = scalar(&hi, rw[i])?;
+        margin = Float::min(margin, check_variance(s, variance_bound)?);
+        nis += nu_i * nu_i / s;
+        last_s = s;
+        *x += k * nu_i;
+        if i > 0 {
+            let hg = hi.transpose() * g;
+            g -= k * hg;
+        }
+        g.set_column(i, &k);
+    }
+    if !nis.is_finite() {
+        return Err(FilterError::NonFinite { what: "NIS" });
+    }
+    let gain = match &m.whitening {
+        None => g,
+        // K = G L^{-1}  <=>  L^T K^T = G^T.
+        Some(l) => l
+            .transpose()
+            .solve_lower_triangular(&g.transpose())
+            .ok_or(FilterError::NotPositiveDefiniteR)?
+            .transpose(),
+    };
+    Ok(SequentialResult {
+        gain,
+        nis,
+        last_s,
+        margin,
+    })
+}
