@@ -1,9 +1,8 @@
 //! What safety costs: the same 5-state predict (`Φ x`, `Φ P Φ^T + Q_d`) as raw products (the
-//! full product, and the mirrored upper triangle kestrel computes); with the finiteness check
-//! of the result and the temporaries that make commit-or-nothing possible (the covariance
-//! form's check before its magnitude bounds); through `CovarianceFilter` (whose magnitude bounds prove
-//! most results finite without reading them); and through `AnyFilter` (run-time form
-//! selection).
+//! full product, and the mirrored product kestrel computes); with the finiteness check of the
+//! result and the temporaries that make commit-or-nothing possible; through `CovarianceFilter`
+//! (the driver with the covariance form: the same check and commit); and through `AnyFilter`
+//! (run-time form selection).
 //!
 //! Run: `cargo bench --bench overhead`. Results: `docs/performance.md`.
 

@@ -1,10 +1,9 @@
 //! Bad measurement input is reported as itself, in the documented order, by every form, with
 //! and without a gate, for scalar and vector measurements; the filter is left bit-identical.
 //!
-//! The order (`kestrel_filter` docs, `traits::check_inputs`): a non-finite residual is
-//! reported as `"innovation"`, then a non-finite `H` as `"H"`, then a non-finite `R` as `"R"`.
-//! The batch covariance update defers these checks to its failure and rejection paths (see
-//! `batch_analysis`); this test is what pins that the deferral reports the same thing.
+//! The order (the driver's validation, `kestrel_filter::Filter`'s pipeline, which every form
+//! and mode goes through): a non-finite residual is reported as `"innovation"`, then a
+//! non-finite `H` as `"H"`, then a non-finite `R` as `"R"`.
 
 use kestrel::core::MeasurementModel;
 use kestrel::filter::{FilterError, Gate, KalmanFilter};

@@ -2,6 +2,7 @@
 
 mod bad_input;
 mod conformance;
+mod custom_form;
 mod grewal_andrews;
 mod overflow;
 mod priors;

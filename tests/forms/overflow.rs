@@ -39,10 +39,7 @@ fn an_overflow_after_proved_steps_is_caught_and_changes_nothing() {
         first.unwrap();
         let (second, after_second) = predict(&step);
         assert!(
-            matches!(
-                second,
-                Err(FilterError::NonFinite { what: "covariance" })
-            ),
+            matches!(second, Err(FilterError::NonFinite { what: "covariance" })),
             "{second:?}"
         );
         assert_eq!(

@@ -62,7 +62,11 @@ impl<T: Scalar, const N: usize, F: Form<T, N>> Filter<T, N, F> {
         mode: UpdateMode,
     ) -> Result<Self, FilterError> {
         let prior = Prior::new(&x, &p)?;
-        Ok(Self::from_factors(*prior.x(), F::from_prior(&prior, options), mode))
+        Ok(Self::from_factors(
+            *prior.x(),
+            F::from_prior(&prior, options),
+            mode,
+        ))
     }
 
     /// A filter from a state and factors already checked by the caller (the forms' own
@@ -127,6 +131,8 @@ impl<T: Scalar, const N: usize, F: Form<T, N>> Filter<T, N, F> {
 
     /// The sequential path: whitening, the scalar loop, the gate.
     #[allow(clippy::type_complexity)]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn sequential<const M: usize>(
         &self,
         m: &Measurement<T, N, M>,
@@ -134,7 +140,7 @@ impl<T: Scalar, const N: usize, F: Form<T, N>> Filter<T, N, F> {
     ) -> Result<Result<(SVector<T, N>, F, Innovation<T, N, M>), Innovation<T, N, M>>, FilterError>
     {
         let (mut x, mut f) = (self.x, self.form.clone());
-        let seq = sequential(&mut x, m, |h, r| f.scalar_update(h, r))?;
+        let seq = sequential(&mut x, &mut f, m)?;
         // `S` for the byproducts; for a scalar, the last `s` is exactly `h^T P h + r`.
         let s = if M == 1 {
             SMatrix::<T, M, M>::from_element(seq.last_s)
@@ -161,7 +167,8 @@ impl<T: Scalar, const N: usize, F: Form<T, N>> KalmanFilter<T, N> for Filter<T, 
         self.form.kind()
     }
 
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn predict(&mut self, step: &DiscreteStep<T, N>) -> Result<(), FilterError> {
         let x = *step.phi() * self.x;
         let f = self.form.predict(step);
@@ -176,7 +183,8 @@ impl<T: Scalar, const N: usize, F: Form<T, N>> KalmanFilter<T, N> for Filter<T, 
         Ok(())
     }
 
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn update<Mm, const M: usize>(
         &mut self,
         model: &Mm,
@@ -268,7 +276,8 @@ struct Measurement<T: Scalar, const N: usize, const M: usize> {
 /// `R` symmetric to rounding and positive definite by its `U D U^T` pivots
 /// ([`factor_psd`], every pivot `> 0`). One place, one verdict: every form in every mode
 /// accepts or refuses the same measurement.
-#[inline]
+// `inline(always)`: docs/architecture.md, decision 24.
+#[inline(always)]
 fn measurement<T: Scalar, Mm, const N: usize, const M: usize>(
     model: &Mm,
     op: &Mm::Op,
@@ -379,20 +388,17 @@ struct SequentialResult<T: Scalar, const N: usize, const M: usize> {
 /// never needs the `M x M` `S` to be well conditioned: each scalar has
 /// `s_i = h_i^T P h_i + r_i >= r_i > 0`.
 ///
-/// `scalar(h_i, r_i)` updates the form's factor copy ([`Form::scalar_update`]); its `s_i` is
-/// tested here against its rounding bound ([`check_variance`]).
+/// [`Form::scalar_update`] updates the form's factor copy; its `s_i` is tested here against its rounding bound ([`check_variance`]).
 ///
 /// The effective gain: `δ_i = (I - k_i h_i^T) δ_{i-1} + k_i ν̃_i`, so `δ_M = G ν_w` with
 /// `G ← (I - k_i h_i^T) G`, column `i` of `G` set to `k_i`; `K = G L^{-1}`.
-#[inline]
-fn sequential<T: Scalar, const N: usize, const M: usize, S>(
+// `inline(always)`: docs/architecture.md, decision 24.
+#[inline(always)]
+fn sequential<T: Scalar, const N: usize, const M: usize, F: Form<T, N>>(
     x: &mut SVector<T, N>,
+    form: &mut F,
     m: &Measurement<T, N, M>,
-    mut scalar: S,
-) -> Result<SequentialResult<T, N, M>, FilterError>
-where
-    S: FnMut(&SVector<T, N>, T) -> Result<ScalarUpdate<T, N>, FilterError>,
-{
+) -> Result<SequentialResult<T, N, M>, FilterError> {
     let (hw, nuw, rw) = match &m.whitening {
         None => (
             m.h,
@@ -425,7 +431,7 @@ where
             gain: k,
             variance: s,
             variance_bound,
-        } = scalar(&hi, rw[i])?;
+        } = form.scalar_update(&hi, rw[i])?;
         margin = Float::min(margin, check_variance(s, variance_bound)?);
         nis += nu_i * nu_i / s;
         last_s = s;

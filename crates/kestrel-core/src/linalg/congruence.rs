@@ -8,7 +8,8 @@ use crate::scalar::Scalar;
 /// the lower triangle mirrored from the upper one: the result is symmetric exactly, whatever
 /// asymmetry rounding has left in `P` (which enters through `Φ P`). The upper triangle is
 /// nalgebra's full product, entry for entry.
-#[inline]
+// `inline(always)`: docs/architecture.md, decision 24.
+#[inline(always)]
 pub fn congruence<T: Scalar, const N: usize>(
     phi: &SMatrix<T, N, N>,
     p: &SMatrix<T, N, N>,

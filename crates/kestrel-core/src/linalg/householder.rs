@@ -11,6 +11,8 @@ use crate::scalar::{Scalar, c, eps};
 ///
 /// Row `i` is reduced with one reflector acting on the active columns (columns `i..N` of `A`
 /// and all of `B`); rows above `i` are zero there already. Golub & Van Loan §5.1.
+// `inline(always)`: docs/architecture.md, decision 24.
+#[inline(always)]
 pub fn householder_lower<T: Scalar, const N: usize>(
     mut a: SMatrix<T, N, N>,
     mut b: SMatrix<T, N, N>,

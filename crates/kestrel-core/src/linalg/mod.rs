@@ -21,6 +21,36 @@
 //!   rounding, PSD by its `U D U^T` pivots) that every form shares.
 //! - symmetric helpers: asymmetry, minimum eigenvalue, reciprocal condition.
 
+/// The largest `N` whose MWGS pivot sweep ([`mwgs_upper`]) is written out one step per index
+/// (`sweep!`).
+pub(crate) const UNROLL_MAX: usize = 16;
+
+/// `for $i in 0..$n { $body }`, written out one step per index when `$n <= UNROLL_MAX`.
+///
+/// With `$n` a const generic, each written-out step has a constant index after
+/// monomorphisation, so every loop inside `$body` whose bounds depend on the index gets a
+/// constant trip count and is unrolled, and the steps past `$n` vanish. Above the bound the
+/// same body runs in a plain loop. Both are the same arithmetic in the same order (the tests
+/// compare them bit for bit). Why it is kept: docs/architecture.md, decision 24.
+macro_rules! sweep {
+    ($n:expr, |$i:ident| $body:expr) => {{
+        const { assert!(UNROLL_MAX == 16, "one written-out step per index up to UNROLL_MAX") };
+        if $n <= UNROLL_MAX {
+            sweep!(@steps $n, $i, $body, 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+        } else {
+            for $i in 0..$n {
+                $body;
+            }
+        }
+    }};
+    (@steps $n:expr, $i:ident, $body:expr, $($c:literal)*) => {$(
+        if $c < $n {
+            let $i: usize = $c;
+            $body;
+        }
+    )*};
+}
+
 mod congruence;
 mod eigen;
 mod householder;

@@ -107,6 +107,8 @@ impl<T: Scalar, const N: usize> Filter<T, N, CovarianceForm<T, N>> {
 ///
 /// `H P` is computed from `P` itself (not as `(P H^T)^T`), so a stored `P` that rounding has made
 /// slightly asymmetric is treated exactly as the full product would treat it.
+// `inline(always)`: docs/architecture.md, decision 24.
+#[inline(always)]
 fn joseph<T: Scalar, const N: usize, const M: usize>(
     p: &SMatrix<T, N, N>,
     h: &SMatrix<T, M, N>,
@@ -121,6 +123,8 @@ fn joseph<T: Scalar, const N: usize, const M: usize>(
 /// `|fl(s) - s| <= 2 γ_N |h|^T |P| |h| + u s`, within `(2N + 2) ε |h|^T |P| |h|` (Higham,
 /// *Accuracy and Stability of Numerical Algorithms*, §3.1, for the two inner products; the
 /// `u s` of the last addition cannot make `s` reach the bound alone).
+// `inline(always)`: docs/architecture.md, decision 24.
+#[inline(always)]
 fn s_rounding_bound<T: Scalar, const N: usize>(p: &SMatrix<T, N, N>, h: &SVector<T, N>) -> T {
     let ah = h.abs();
     let w = ah.dot(&(p.abs() * ah));
@@ -145,7 +149,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for CovarianceForm<T, N> {
         }
     }
 
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn predict(&self, step: &DiscreteStep<T, N>) -> Self {
         Self {
             p: congruence(step.phi(), &self.p, step.qd()),
@@ -153,12 +158,14 @@ impl<T: Scalar, const N: usize> Form<T, N> for CovarianceForm<T, N> {
         }
     }
 
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn cross_covariance<const M: usize>(&self, h: &SMatrix<T, M, N>) -> SMatrix<T, N, M> {
         self.p * h.transpose()
     }
 
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn scalar_update(
         &mut self,
         h: &SVector<T, N>,
@@ -181,7 +188,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for CovarianceForm<T, N> {
         })
     }
 
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn batch_update<const M: usize>(
         &self,
         h: &SMatrix<T, M, N>,
@@ -199,7 +207,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for CovarianceForm<T, N> {
         })
     }
 
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn check(&self) -> Result<(), FilterError> {
         if all_finite(&self.p) {
             Ok(())

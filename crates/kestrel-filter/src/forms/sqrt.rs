@@ -93,6 +93,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for SqrtForm<T, N> {
 
     /// The array time update, with `Q_d^{1/2}` from the factors validated once when the step
     /// was built.
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn predict(&self, step: &DiscreteStep<T, N>) -> Self {
         Self {
             s: householder_lower(*step.phi() * self.s, step.qd_factor().sqrt()),
@@ -107,6 +109,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for SqrtForm<T, N> {
     /// Potter's scalar update. Each computed `φ̂_j` (`φ = S^T h`) is within `γ g_j` of the
     /// exact one, `g = |S|^T |h|`, `γ = (N + 1) ε`; [`variance_bound`] with unit weights
     /// bounds the rounding of `φ^T φ` from that.
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn scalar_update(
         &mut self,
         h: &SVector<T, N>,

@@ -113,6 +113,8 @@ impl<T: Scalar, const N: usize> Filter<T, N, UdForm<T, N>> {
 
 /// `Φ U` for unit upper-triangular `U`: `(Φ U)_ik = Φ_ik + Σ_{l<k} Φ_il U_lk`
 /// (N²(N-1)/2 multiplications instead of N³).
+// `inline(always)`: docs/architecture.md, decision 24.
+#[inline(always)]
 fn phi_times_unit_upper<T: Scalar, const N: usize>(
     phi: &SMatrix<T, N, N>,
     u: &SMatrix<T, N, N>,
@@ -144,7 +146,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for UdForm<T, N> {
     /// Thornton's time update: `[Φ U, U_q] diag(D, D_q) [Φ U, U_q]^T` re-factorised by MWGS,
     /// with `Q_d = U_q D_q U_q^T` validated and factorised once when the step was built
     /// (`U_q` upper triangular; the identity for a diagonal `Q_d`).
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn predict(&self, step: &DiscreteStep<T, N>) -> Self {
         let Udu { u: uq, d: dq } = *step.qd_factor();
         let Udu { u, d } = mwgs_upper(phi_times_unit_upper(step.phi(), &self.u), &self.d, uq, &dq);
@@ -169,7 +172,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for UdForm<T, N> {
     /// It uses the computed `f̂`, so it is small where the factors resolve `h` well (the
     /// sequential Grewal & Andrews update) and reaches `s` only where the digits are really
     /// gone.
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn scalar_update(
         &mut self,
         h: &SVector<T, N>,
@@ -219,7 +223,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for UdForm<T, N> {
     }
 
     /// `U` finite and every `D_j` finite and `>= 0`.
-    #[inline]
+    // `inline(always)`: docs/architecture.md, decision 24.
+    #[inline(always)]
     fn check(&self) -> Result<(), FilterError> {
         if !all_finite(&self.u) {
             return Err(FilterError::NonFinite { what: "U" });
