@@ -63,3 +63,17 @@ fn whiteness_tests_have_their_size_and_power() {
     assert!(autocorrelation_test(&[1.0, 2.0], 1, 0.05).is_err());
     assert!(ljung_box(&[1.0; 30], 5, 0.05).is_err());
 }
+
+/// A sequence of zero variance has no autocorrelation: a typed error, not a NaN statistic.
+#[test]
+fn a_zero_variance_sequence_is_refused_not_nan() {
+    let zeros = vec![0.0; 50];
+    assert!(matches!(
+        autocorrelation_test(&zeros, 1, 0.05),
+        Err(kestrel::analysis::AnalysisError::InvalidParameter { .. })
+    ));
+    assert!(matches!(
+        ljung_box(&zeros, 5, 0.05),
+        Err(kestrel::analysis::AnalysisError::InvalidParameter { .. })
+    ));
+}

@@ -217,3 +217,17 @@ proptest! {
         prop_assert_eq!(r1.rank, r2.rank);
     }
 }
+
+/// A correlation of a state with no variance is undefined: a typed error, not a NaN.
+#[test]
+fn correlation_with_a_zero_variance_is_refused() {
+    let c = mat(2, 2, &[1.0, 0.0, 0.0, 0.0]);
+    assert!(matches!(
+        kestrel::analysis::observability::correlation(&c, 0, 1),
+        Err(AnalysisError::InvalidParameter { .. })
+    ));
+    let ok = mat(2, 2, &[4.0, 1.0, 1.0, 1.0]);
+    let rho = kestrel::analysis::observability::correlation(&ok, 0, 1).unwrap();
+    // 1 / sqrt(4 * 1) = 0.5 exactly.
+    assert_eq!(rho.to_bits(), 0.5f64.to_bits());
+}

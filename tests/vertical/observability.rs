@@ -53,3 +53,16 @@ fn manoeuvres_separate_bias_and_scale_factor() {
         format!("{:?}", level.windows[5].gramian)
     );
 }
+
+/// A trajectory index beyond the scenario's is a typed error, in the analysis and in the
+/// experiment (it was an index panic).
+#[test]
+fn an_out_of_range_trajectory_is_an_error_not_a_panic() {
+    let r = Scenario::paper().resolve().unwrap();
+    let n = r.trajectories.len();
+    assert!(along(&r, Config::ConventionalBaroGps, n, 60.0).is_err());
+    assert!(matches!(
+        kestrel::vertical::experiment::VerticalExperiment::new(&r, n),
+        Err(kestrel::vertical::experiment::RunError::NoSuchTrajectory { index, count }) if index == n && count == n
+    ));
+}

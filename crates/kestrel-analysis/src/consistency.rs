@@ -54,6 +54,10 @@ fn check_alpha(alpha: f64) -> Result<(), AnalysisError> {
 }
 
 /// Two-sided `1-α` bounds of the average of `count` independent `χ²(dof)` values.
+///
+/// # Errors
+///
+/// [`AnalysisError::InvalidParameter`] for `dof = 0`, `count = 0` or `alpha` outside `(0, 1)`.
 pub fn average_chi_square_bounds(
     dof: usize,
     count: usize,
@@ -80,6 +84,12 @@ pub fn average_chi_square_bounds(
 }
 
 /// ANEES test: `values` are the NEES of `N` runs at one epoch of an `n`-state filter.
+///
+/// # Errors
+///
+/// As [`average_chi_square_bounds`] with `count` the number of values (so no values is
+/// [`AnalysisError::InvalidParameter`]); [`AnalysisError::NonFinite`] for a value that is not
+/// finite.
 pub fn anees(values: &[f64], dof: usize, alpha: f64) -> Result<TestResult, AnalysisError> {
     let (lo, hi) = average_chi_square_bounds(dof, values.len(), alpha)?;
     let mean = finite_mean(values, "NEES values")?;
@@ -87,6 +97,10 @@ pub fn anees(values: &[f64], dof: usize, alpha: f64) -> Result<TestResult, Analy
 }
 
 /// Time-averaged NIS test of one run: `values` are the NIS of `K` updates of dimension `m`.
+///
+/// # Errors
+///
+/// As [`anees`].
 pub fn time_averaged_nis(
     values: &[f64],
     dim: usize,
@@ -113,6 +127,12 @@ fn finite_mean(v: &[f64], what: &'static str) -> Result<f64, AnalysisError> {
 
 /// The normalised time-averaged autocorrelation of a scalar innovation sequence at `lag`,
 /// tested against `±z/sqrt(K)` with `z` the two-sided normal quantile of `α` (1.96 at 5%).
+///
+/// # Errors
+///
+/// [`AnalysisError::InvalidParameter`] for `alpha` outside `(0, 1)` or a sequence of zero
+/// variance; [`AnalysisError::Empty`] for `lag = 0` or a sequence of at most `lag + 1` values;
+/// [`AnalysisError::NonFinite`] for a value that is not finite.
 pub fn autocorrelation_test(
     nu: &[f64],
     lag: usize,
@@ -138,6 +158,12 @@ pub fn autocorrelation_test(
         sxx += nu[i] * nu[i];
         syy += nu[i + lag] * nu[i + lag];
     }
+    if !(sxx > 0.0 && syy > 0.0) {
+        return Err(AnalysisError::InvalidParameter {
+            name: "innovations",
+            reason: "a sequence of zero variance has no autocorrelation",
+        });
+    }
     let rho = sxy / (sxx * syy).sqrt();
     // Two-sided normal quantile from the χ²(1) quantile: z = sqrt(χ²_1(1-α)).
     let z = chi_square_quantile(1.0, 1.0 - alpha)
@@ -151,6 +177,12 @@ pub fn autocorrelation_test(
 }
 
 /// The Ljung-Box test over lags `1..=h` (upper-tail χ²(h) at level `α`).
+///
+/// # Errors
+///
+/// [`AnalysisError::InvalidParameter`] for `alpha` outside `(0, 1)` or a constant sequence;
+/// [`AnalysisError::Empty`] for `h = 0` or a sequence of at most `h + 1` values;
+/// [`AnalysisError::NonFinite`] for a value that is not finite.
 pub fn ljung_box(nu: &[f64], h: usize, alpha: f64) -> Result<TestResult, AnalysisError> {
     check_alpha(alpha)?;
     let k = nu.len();

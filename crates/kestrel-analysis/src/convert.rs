@@ -22,6 +22,10 @@ pub fn to_nalgebra(m: &Mat<f64>) -> DMatrix<f64> {
 }
 
 /// Fails with [`AnalysisError::NonFinite`] if any entry is not finite.
+///
+/// # Errors
+///
+/// [`AnalysisError::NonFinite`] naming `what`.
 pub fn check_finite(m: &Mat<f64>, what: &'static str) -> Result<(), AnalysisError> {
     for j in 0..m.ncols() {
         for i in 0..m.nrows() {

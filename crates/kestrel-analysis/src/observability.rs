@@ -237,6 +237,11 @@ fn check_square_of(
 }
 
 /// The LTI observability matrix `[C; C A; …; C A^{n-1}]` (`A` is `F` or `Φ`).
+///
+/// # Errors
+///
+/// [`AnalysisError::DimensionMismatch`] for a non-square `a` or a `c` with another column
+/// count; [`AnalysisError::NonFinite`] for a non-finite entry.
 pub fn observability_matrix(a: &Mat<f64>, c: &Mat<f64>) -> Result<Mat<f64>, AnalysisError> {
     let n = check_square(a, "system matrix")?;
     if c.ncols() != n {
@@ -302,6 +307,12 @@ fn check_steps(steps: &[Step]) -> Result<usize, AnalysisError> {
 }
 
 /// The stacked observability matrix `[H_0; H_1 Φ_0; H_2 Φ_1 Φ_0; …]` of a window.
+///
+/// # Errors
+///
+/// [`AnalysisError::Empty`] for no steps; [`AnalysisError::DimensionMismatch`] for steps of
+/// different state dimensions or inconsistent shapes; [`AnalysisError::NonFinite`] for a
+/// non-finite entry.
 pub fn stacked(steps: &[Step]) -> Result<Mat<f64>, AnalysisError> {
     let n = check_steps(steps)?;
     let rows: usize = steps.iter().map(|s| s.h.nrows()).sum();
@@ -323,6 +334,11 @@ pub fn stacked(steps: &[Step]) -> Result<Mat<f64>, AnalysisError> {
 
 /// The finite-horizon observability Gramian (information about `x_0`)
 /// `W = Σ_k Ψ_k^T H_k^T R_k^{-1} H_k Ψ_k`.
+///
+/// # Errors
+///
+/// As [`stacked`]; [`AnalysisError::InvalidParameter`] for an `R_k` that is not positive
+/// definite.
 pub fn gramian(steps: &[Step]) -> Result<Mat<f64>, AnalysisError> {
     let n = check_steps(steps)?;
     let mut w = Mat::<f64>::zeros(n, n);
@@ -357,6 +373,12 @@ pub struct GramianReport {
 }
 
 /// Eigen-analysis of `D W D`.
+///
+/// # Errors
+///
+/// [`AnalysisError::DimensionMismatch`] for a non-square `w` or `scales` of another length;
+/// [`AnalysisError::InvalidParameter`] for a scale that is not positive and finite;
+/// [`AnalysisError::NoConvergence`] if the eigen-decomposition fails.
 pub fn gramian_report(w: &Mat<f64>, scales: &[f64]) -> Result<GramianReport, AnalysisError> {
     let n = check_square(w, "Gramian")?;
     check_scales(scales, n)?;
@@ -390,6 +412,12 @@ pub fn gramian_report(w: &Mat<f64>, scales: &[f64]) -> Result<GramianReport, Ana
 }
 
 /// Posterior covariance `(P_0^{-1} + W)^{-1}` of `x_0` given a prior and a Gramian.
+///
+/// # Errors
+///
+/// [`AnalysisError::DimensionMismatch`] for non-square or mismatched matrices;
+/// [`AnalysisError::InvalidParameter`] for a `P_0` or `P_0^{-1} + W` that is not positive
+/// definite.
 pub fn posterior(p0: &Mat<f64>, w: &Mat<f64>) -> Result<Mat<f64>, AnalysisError> {
     let n = check_square(p0, "P0")?;
     check_square_of(w, "Gramian", n, "Gramian vs P0")?;
@@ -411,6 +439,11 @@ pub fn posterior(p0: &Mat<f64>, w: &Mat<f64>) -> Result<Mat<f64>, AnalysisError>
 }
 
 /// Correlation coefficient `C_ij / sqrt(C_ii C_jj)` (|ρ| → 1: the two states are inseparable).
+///
+/// # Errors
+///
+/// [`AnalysisError::DimensionMismatch`] for a non-square `c` or an index out of range;
+/// [`AnalysisError::InvalidParameter`] for a non-positive variance `C_ii` or `C_jj`.
 pub fn correlation(c: &Mat<f64>, i: usize, j: usize) -> Result<f64, AnalysisError> {
     let n = check_square(c, "covariance")?;
     if i >= n || j >= n {
@@ -420,7 +453,14 @@ pub fn correlation(c: &Mat<f64>, i: usize, j: usize) -> Result<f64, AnalysisErro
             got: i.max(j),
         });
     }
-    Ok(c[(i, j)] / (c[(i, i)] * c[(j, j)]).sqrt())
+    let (cii, cjj) = (c[(i, i)], c[(j, j)]);
+    if !(cii > 0.0 && cjj > 0.0 && cii.is_finite() && cjj.is_finite() && c[(i, j)].is_finite()) {
+        return Err(AnalysisError::InvalidParameter {
+            name: "covariance",
+            reason: "the two variances must be positive and finite, the covariance finite",
+        });
+    }
+    Ok(c[(i, j)] / (cii * cjj).sqrt())
 }
 
 /// One segment of a piecewise-constant system.
@@ -434,6 +474,11 @@ pub struct Segment {
 
 /// The stripped observability matrix `[Q_1; …; Q_r]` and whether the rank-equivalence
 /// condition `null(Q_j) ⊆ null(A_j)` holds for every segment (tested with the SVD tolerance).
+///
+/// # Errors
+///
+/// [`AnalysisError::Empty`] for no segments; [`AnalysisError::DimensionMismatch`] for segments
+/// of different dimensions; [`AnalysisError::NonFinite`] for a non-finite entry.
 pub fn stripped(segments: &[Segment]) -> Result<(Mat<f64>, bool), AnalysisError> {
     let first = segments.first().ok_or(AnalysisError::Empty {
         what: "segments",
@@ -489,6 +534,12 @@ pub struct DegreeReport {
 }
 
 /// The normalised posterior/prior covariance eigen-analysis.
+///
+/// # Errors
+///
+/// [`AnalysisError::DimensionMismatch`] for non-square or mismatched matrices;
+/// [`AnalysisError::InvalidParameter`] for a `P_0` that is not positive definite;
+/// [`AnalysisError::NoConvergence`] if an eigen-decomposition fails.
 pub fn degree_of_observability(p0: &Mat<f64>, p: &Mat<f64>) -> Result<DegreeReport, AnalysisError> {
     let n = check_square(p0, "P0")?;
     check_square_of(p, "P", n, "P vs P0")?;

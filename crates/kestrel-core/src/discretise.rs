@@ -316,6 +316,10 @@ pub struct Taylor {
 
 impl Taylor {
     /// A Taylor discretiser of the given order; errors for `order == 0`.
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::InvalidParameter`] for `order = 0`.
     pub fn new(order: usize) -> Result<Self, CoreError> {
         if order == 0 {
             return Err(CoreError::InvalidParameter {

@@ -51,6 +51,11 @@ pub struct GaussMarkov {
 
 impl GaussMarkov {
     /// From the correlation time `τ` and the driving-noise spectral density `q`.
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::InvalidParameter`] for `tau` not positive and finite or `q` negative or not
+    /// finite.
     pub fn new(tau: f64, q: f64) -> Result<Self, CoreError> {
         Ok(Self {
             tau: positive("tau", tau)?,
@@ -58,6 +63,11 @@ impl GaussMarkov {
         })
     }
     /// From `τ` and the steady-state standard deviation `σ` (`q = 2σ²/τ`).
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::InvalidParameter`] for `tau` not positive and finite or `sigma` negative or
+    /// not finite.
     pub fn from_steady_state(tau: f64, sigma: f64) -> Result<Self, CoreError> {
         let tau = positive("tau", tau)?;
         let sigma = non_negative("sigma", sigma)?;
@@ -100,6 +110,10 @@ pub struct RandomWalk {
 
 impl RandomWalk {
     /// From the spectral density `q` (units²/s).
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::InvalidParameter`] for `q` negative or not finite.
     pub fn new(q: f64) -> Result<Self, CoreError> {
         Ok(Self {
             q: non_negative("q", q)?,
@@ -130,6 +144,10 @@ pub struct RandomConstant {
 
 impl RandomConstant {
     /// From the standard deviation of the initial draw.
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::InvalidParameter`] for `sigma` negative or not finite.
     pub fn new(sigma: f64) -> Result<Self, CoreError> {
         Ok(Self {
             sigma: non_negative("sigma", sigma)?,

@@ -87,6 +87,10 @@ pub fn chi_square_cdf(k: f64, x: f64) -> f64 {
 }
 
 /// Chi-square quantile: the `x` with `F(x; k) = p`, for `0 < p < 1`, `k > 0`.
+///
+/// # Errors
+///
+/// [`CoreError::InvalidParameter`] for `k` not positive and finite, or `p` outside `(0, 1)`.
 pub fn chi_square_quantile(k: f64, p: f64) -> Result<f64, CoreError> {
     if !(k.is_finite() && k > 0.0) {
         return Err(CoreError::InvalidParameter {

@@ -129,7 +129,7 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
     residual: &SVector<T, M>,
     s: &SMatrix<T, M, M>,
 ) -> Result<(SSolver<T, M>, T, T), FilterError> {
-    // The caller has checked `ν`, `H` and `R` (`traits::measurement`).
+    // The driver has checked `ν`, `H` and `R` (`pipeline::measurement`).
     if !all_finite(s) {
         return Err(FilterError::NonFinite {
             what: "innovation covariance S",

@@ -142,7 +142,7 @@ pub struct Health<T: Scalar> {
     pub innovation_rcond: Option<T>,
     /// The significant decimal digits left in the last update's least accurate scalar
     /// innovation variance, `log10(s / bound)` with `bound` the rounding error bound of `s`
-    /// derived from the form's own factors ([`Innovation::variance_digits`]); `None` before
+    /// derived from the form's own factors ([`Innovation::variance_digits`](crate::Innovation::variance_digits)); `None` before
     /// any update and for batch vector updates (whose `rcond` speaks for them).
     pub innovation_digits: Option<T>,
 }

@@ -77,6 +77,11 @@ impl Barometer {
     }
 
     /// Validates the parameters.
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] naming the first field that is negative, not finite, or
+    /// (for a time constant or a noise that a filter divides by) not positive.
     pub fn validate(&self) -> Result<(), InsError> {
         check_sigma("baro.noise_sigma", self.noise_sigma)?;
         check_sigma("baro.bias_driving_sigma", self.bias_driving_sigma)?;
@@ -92,6 +97,11 @@ impl Barometer {
     }
 
     /// The bias as a Gauss-Markov process.
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] for a time constant that is not positive or a driving
+    /// noise that is negative or not finite.
     pub fn bias_process(&self) -> Result<GaussMarkov, InsError> {
         GaussMarkov::new(self.bias_tau, self.bias_driving_sigma.powi(2)).map_err(|_| {
             InsError::InvalidParameter {
@@ -156,6 +166,11 @@ impl Gps {
         Self { noise_sigma: 15.0 }
     }
     /// Validates the parameters. The noise must be positive: a filter cannot use a measurement with `R = 0`.
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] naming the first field that is negative, not finite, or
+    /// (for a time constant or a noise that a filter divides by) not positive.
     pub fn validate(&self) -> Result<(), InsError> {
         check_positive_sigma("gps.noise_sigma", self.noise_sigma)
     }
@@ -191,6 +206,11 @@ impl Accelerometer {
         }
     }
     /// Validates the parameters.
+    ///
+    /// # Errors
+    ///
+    /// [`InsError::InvalidParameter`] naming the first field that is negative, not finite, or
+    /// (for a time constant or a noise that a filter divides by) not positive.
     pub fn validate(&self) -> Result<(), InsError> {
         check_sigma("accel.noise_sigma", self.noise_sigma)?;
         check_sigma("accel.bias_sigma", self.bias_sigma)

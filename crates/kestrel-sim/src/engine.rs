@@ -236,4 +236,22 @@ mod tests {
             }
         }
     }
+
+    /// An extra CSV column of another length than the time column is a typed error (it was
+    /// an index panic), and one of the right length is written.
+    #[test]
+    fn a_series_column_of_the_wrong_length_is_refused() {
+        let s = run(&Toy { fail: vec![] }, &settings(4, 1), |_, _| {}).unwrap();
+        let epochs = s.layout.times.len();
+        let short = vec![1.0; epochs - 1];
+        match crate::output::series_csv(&s, &[("extra", &short)]) {
+            Err(crate::output::OutputError::ColumnLength { expected, got, .. }) => {
+                assert_eq!((expected, got), (epochs, epochs - 1))
+            }
+            other => panic!("expected a column-length error, got {other:?}"),
+        }
+        let right = vec![1.0; epochs];
+        let csv = crate::output::series_csv(&s, &[("extra", &right)]).unwrap();
+        assert!(String::from_utf8(csv).unwrap().starts_with("time,extra,"));
+    }
 }

@@ -186,6 +186,10 @@ fn both(
 }
 
 /// Height against time.
+///
+/// # Errors
+///
+/// [`OutputError::Plot`] if the figure cannot be drawn or written (`dir/stem.png` and `.svg`).
 pub fn trajectory(
     dir: &Path,
     stem: &str,
@@ -204,6 +208,10 @@ pub fn trajectory(
 }
 
 /// Any set of labelled lines `(label, x, y)` against time, linear or log y-scale.
+///
+/// # Errors
+///
+/// As [`trajectory`].
 pub fn lines(
     dir: &Path,
     stem: &str,
@@ -227,6 +235,10 @@ pub fn lines(
 }
 
 /// RMS error (solid) and predicted sigma (dashed) of `channel` for the chosen variants.
+///
+/// # Errors
+///
+/// As [`trajectory`].
 pub fn rms(
     dir: &Path,
     stem: &str,

@@ -60,6 +60,10 @@ pub const ALL_VARIANTS: [Variant; 6] = [
 ];
 
 /// Builds every variant from the prior `(x, P)`.
+///
+/// # Errors
+///
+/// As [`AnyFilter::new`]: the prior is refused by every form alike.
 pub fn all_forms<T: Scalar, const N: usize>(
     x: SVector<T, N>,
     p: SMatrix<T, N, N>,

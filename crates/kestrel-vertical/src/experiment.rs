@@ -132,6 +132,14 @@ pub enum RunError {
     /// A sensor model is invalid.
     #[error(transparent)]
     Sensor(#[from] kestrel_ins::InsError),
+    /// A trajectory index beyond the scenario's trajectories.
+    #[error("trajectory index {index} is out of range: the scenario has {count} trajectories")]
+    NoSuchTrajectory {
+        /// The index asked for.
+        index: usize,
+        /// The number of trajectories.
+        count: usize,
+    },
 }
 
 impl RunError {
@@ -182,9 +190,22 @@ pub struct VerticalExperiment {
 
 impl VerticalExperiment {
     /// Builds the experiment for trajectory `index` of the scenario.
+    ///
+    /// # Errors
+    ///
+    /// [`RunError::NoSuchTrajectory`] for an `index` beyond the scenario's trajectories;
+    /// [`RunError::Trajectory`] if its truth cannot be sampled on the INS grid;
+    /// [`RunError::Prior`] if a filter's prior is refused.
     pub fn new(resolved: &Resolved, index: usize) -> Result<Self, RunError> {
         let sc = &resolved.scenario;
-        let trajectory = resolved.trajectories[index].clone();
+        let trajectory = resolved
+            .trajectories
+            .get(index)
+            .ok_or(RunError::NoSuchTrajectory {
+                index,
+                count: resolved.trajectories.len(),
+            })?
+            .clone();
         let steps = resolved.baro_epochs * resolved.ins_per_baro;
         let truth = trajectory
             .sample(resolved.ins_dt(), steps)
@@ -235,6 +256,11 @@ impl VerticalExperiment {
     }
 
     /// Simulates the sensors of one run.
+    ///
+    /// # Errors
+    ///
+    /// [`RunError::Sensor`] for a sensor model the resolved scenario should have refused (its
+    /// parameters are validated again here).
     pub fn sensors(&self, seeds: SeedBank) -> Result<SensorData, RunError> {
         let r = &self.resolved;
         let sc = &r.scenario;

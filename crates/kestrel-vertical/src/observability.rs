@@ -157,6 +157,11 @@ fn h_rows(config: Config, h: f64, with_baro: bool) -> Vec<(Vec<f64>, f64)> {
 }
 
 /// The LTI analysis at a height.
+///
+/// # Errors
+///
+/// [`AnalysisError`] from the LTI analysis (a non-finite model at this height, an
+/// eigen-decomposition that fails).
 pub fn at_height(r: &Resolved, config: Config, h: f64) -> Result<AtHeight, AnalysisError> {
     let sc = &r.scenario;
     let f: Mat<f64> = match config {
@@ -181,6 +186,12 @@ pub fn at_height(r: &Resolved, config: Config, h: f64) -> Result<AtHeight, Analy
 }
 
 /// The windowed analysis along trajectory `index`.
+///
+/// # Errors
+///
+/// [`AnalysisError::InvalidParameter`] for an `index` beyond the scenario's trajectories, a
+/// trajectory that does not fit the INS grid or a `window` that is not positive; as
+/// [`gramian`] for the windows.
 pub fn along(
     r: &Resolved,
     config: Config,
@@ -188,7 +199,13 @@ pub fn along(
     window: f64,
 ) -> Result<AlongTrajectory, AnalysisError> {
     let sc = &r.scenario;
-    let traj = &r.trajectories[index];
+    let traj = r
+        .trajectories
+        .get(index)
+        .ok_or(AnalysisError::InvalidParameter {
+            name: "trajectory index",
+            reason: "beyond the scenario's trajectories",
+        })?;
     let truth = traj
         .sample(r.ins_dt(), r.baro_epochs * r.ins_per_baro)
         .map_err(|_| AnalysisError::InvalidParameter {
@@ -286,6 +303,10 @@ pub fn along(
 }
 
 /// The full report: every configuration at `heights` and along every trajectory.
+///
+/// # Errors
+///
+/// As [`at_height`] and [`along`].
 pub fn report(r: &Resolved, heights: &[f64], window: f64) -> Result<Report, AnalysisError> {
     let mut at_heights = Vec::new();
     for &h in heights {

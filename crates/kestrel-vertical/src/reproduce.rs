@@ -111,6 +111,10 @@ pub fn check_footprint(resolved: &Resolved, threads: usize) -> Result<Footprint,
 }
 
 /// Applies overrides and validates.
+///
+/// # Errors
+///
+/// [`ReproduceError::Scenario`] naming the first invalid field (after the overrides).
 pub fn resolve(scenario: &Scenario, o: &Overrides) -> Result<Resolved, ReproduceError> {
     let mut sc = scenario.clone();
     if let Some(r) = o.runs {

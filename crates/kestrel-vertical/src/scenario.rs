@@ -351,6 +351,11 @@ impl Scenario {
     }
 
     /// Validates every field and resolves presets, gains and rates.
+    ///
+    /// # Errors
+    ///
+    /// [`ScenarioError`] naming the first invalid field and why (counts, windows, rates, noise
+    /// parameters, trajectories, the prior and the discretised filter steps).
     pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
         let r = &self.run;
         if r.runs == 0 {

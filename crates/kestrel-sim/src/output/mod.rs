@@ -48,6 +48,16 @@ pub enum OutputError {
         /// What plotters reported.
         message: String,
     },
+    /// A column given for a table has another length than its time column.
+    #[error("column {column:?} has {got} values for {expected} epochs")]
+    ColumnLength {
+        /// The column's name.
+        column: String,
+        /// The number of epochs.
+        expected: usize,
+        /// The column's length.
+        got: usize,
+    },
 }
 
 pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
@@ -59,8 +69,21 @@ pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_
 
 /// The per-epoch series as CSV: `time`, the caller's extra columns, then for each variant and
 /// channel `{variant}.{channel}.rms`, `.sigma`, `.mean`, and `{variant}.anees`.
+///
+/// # Errors
+///
+/// [`OutputError::Csv`] if the CSV writer fails (a series of another length than the time
+/// column is written as far as it goes, never read past).
 pub fn series_csv(summary: &Summary, extra: &[(&str, &[f64])]) -> Result<Vec<u8>, OutputError> {
     let path = PathBuf::from("<series csv>");
+    let epochs = summary.layout.times.len();
+    if let Some((name, v)) = extra.iter().find(|(_, v)| v.len() != epochs) {
+        return Err(OutputError::ColumnLength {
+            column: name.to_string(),
+            expected: epochs,
+            got: v.len(),
+        });
+    }
     let mut w = csv::Writer::from_writer(Vec::new());
     let mut header = vec!["time".to_string()];
     header.extend(extra.iter().map(|(n, _)| n.to_string()));
