@@ -1,6 +1,6 @@
-//! `all_finite` against the entry-by-entry definition, including the cases its fast path (the
-//! plain sum) cannot decide alone: sums that overflow although every entry is finite, and
-//! `+∞` and `-∞` together.
+//! `all_finite` against the entry-by-entry definition, including the cases a summing shortcut
+//! would get wrong: sums that overflow although every entry is finite, and `+∞` and `-∞`
+//! together.
 
 use kestrel::core::linalg::all_finite;
 use nalgebra::SMatrix;
@@ -23,7 +23,7 @@ fn definition<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
 }
 
 #[test]
-fn the_cases_the_fast_path_cannot_decide() {
+fn the_cases_a_summing_shortcut_gets_wrong() {
     // Every entry finite, the sum overflows: must still be finite.
     let big = SMatrix::<f64, 5, 5>::repeat(f64::MAX);
     assert!(all_finite(&big));
@@ -36,13 +36,11 @@ fn the_cases_the_fast_path_cannot_decide() {
     let mut m = SMatrix::<f64, 3, 1>::repeat(f64::MAX);
     m[1] = f64::NAN;
     assert!(!all_finite(&m));
-    // Above 32 entries the fast path sums in eight lanes instead of two: the same cases there,
-    // with the non-finite entry in the last full chunk and in the remainder.
+    // The same cases in a larger matrix, with the non-finite entry last and next to last.
     let big = SMatrix::<f64, 15, 15>::repeat(f64::MAX);
     assert!(all_finite(&big));
     for at in [223, 224] {
-        // Among huge entries (the sum overflows) and among ordinary ones (it does not, so only
-        // the fast path sees the NaN).
+        // Among huge entries and among ordinary ones.
         for fill in [f64::MAX, 1.0] {
             let mut m = SMatrix::<f64, 15, 15>::repeat(fill);
             m[at] = f64::NAN;
