@@ -4,7 +4,7 @@
 //! and sequential processing of vector measurements, the innovation-variance test, the gate
 //! and commit-or-nothing.
 
-use kestrel::core::linalg::{mahalanobis_sq, min_eigenvalue};
+use kestrel::core::linalg::{asymmetry, mahalanobis_sq, min_eigenvalue};
 use kestrel::core::{DiscreteStep, Discretiser, LinearSensor, VanLoan};
 use kestrel::filter::{
     CovarianceFilter, CovarianceUpdate, FactorHealth, Filter, FilterError, Form, FormKind, Gate,
@@ -71,7 +71,7 @@ impl<const N: usize> Form<f64, N> for Textbook<N> {
         FactorHealth {
             min_eigenvalue: min_eigenvalue(&self.p),
             min_ud_diagonal: None,
-            asymmetry: 0.0,
+            asymmetry: asymmetry(&self.p),
         }
     }
 }
