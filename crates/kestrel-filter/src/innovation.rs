@@ -100,9 +100,8 @@ impl<T: Scalar> Gate<T> {
 /// How `S^{-1}` is applied: closed form for a scalar, Cholesky solves otherwise (solve,
 /// don't invert).
 pub(crate) enum SSolver<T: Scalar, const M: usize> {
-    /// The scalar `s` itself: `S^{-1} B = B / s`. Dividing, rather than multiplying by a stored
-    /// `1/s`, rounds once instead of twice and keeps one multiply off the gain's dependency
-    /// chain (measured where it was introduced, in the git history).
+    /// The scalar `s` itself: `S^{-1} B = B / s` (dividing, rather than multiplying by a stored
+    /// `1/s`, rounds once instead of twice).
     Scalar(T),
     /// The Cholesky factor of `S`.
     Cholesky(Cholesky<T, nalgebra::Const<M>>),
