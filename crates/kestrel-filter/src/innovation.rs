@@ -97,55 +97,19 @@ impl<T: Scalar> Gate<T> {
     }
 }
 
-/// How `S^{-1}` is applied: closed form for a scalar, Cholesky solves otherwise (solve,
-/// don't invert).
-pub(crate) enum SSolver<T: Scalar, const M: usize> {
-    /// The scalar `s` itself: `S^{-1} B = B / s` (dividing, rather than multiplying by a stored
-    /// `1/s`, rounds once instead of twice).
-    Scalar(T),
-    /// The Cholesky factor of `S`.
-    Cholesky(Cholesky<T, nalgebra::Const<M>>),
-}
-
-impl<T: Scalar, const M: usize> SSolver<T, M> {
-    /// `S^{-1} B`.
-    #[inline]
-    pub(crate) fn solve<const C: usize>(&self, b: &SMatrix<T, M, C>) -> SMatrix<T, M, C> {
-        match self {
-            SSolver::Scalar(s) => b / *s,
-            SSolver::Cholesky(ch) => ch.solve(b),
-        }
-    }
-}
-
-/// Analyses `S` and `ν` (already checked finite by the caller): returns `(solver for S, NIS,
-/// rcond)` or the typed failure.
-///
-/// For `M = 1` the analysis is closed-form (`rcond = 1`); otherwise the eigenvalues decide
-/// singularity and a Cholesky factorisation solves.
+/// Analyses the `M x M` `S` of a batch update (`M > 1`; a scalar takes the sequential path)
+/// and `ν` (already checked finite by the driver): returns `(Cholesky factor of S, NIS, rcond)`
+/// or the typed failure. The eigenvalues decide singularity; the Cholesky factor solves.
 #[inline]
 pub(crate) fn analyse<T: Scalar, const M: usize>(
     residual: &SVector<T, M>,
     s: &SMatrix<T, M, M>,
-) -> Result<(SSolver<T, M>, T, T), FilterError> {
+) -> Result<(Cholesky<T, nalgebra::Const<M>>, T, T), FilterError> {
     // The driver has checked `ν`, `H` and `R` (`pipeline::measurement`).
     if !all_finite(s) {
         return Err(FilterError::NonFinite {
             what: "innovation covariance S",
         });
-    }
-    if M == 1 {
-        let s0 = s[(0, 0)];
-        if s0 <= T::zero() {
-            return Err(FilterError::NotPositiveDefiniteInnovation {
-                min_eigenvalue: to_f64(s0),
-            });
-        }
-        let nis = residual[0] * residual[0] / s0;
-        if !nis.is_finite() {
-            return Err(FilterError::NonFinite { what: "NIS" });
-        }
-        return Ok((SSolver::Scalar(s0), nis, T::one()));
     }
     let ev = symmetric_eigenvalues(s);
     let (lo, hi) = (ev[0], ev[M - 1]);
@@ -169,5 +133,5 @@ pub(crate) fn analyse<T: Scalar, const M: usize>(
     if !nis.is_finite() {
         return Err(FilterError::NonFinite { what: "NIS" });
     }
-    Ok((SSolver::Cholesky(chol), nis, rcond))
+    Ok((chol, nis, rcond))
 }
