@@ -366,7 +366,7 @@ fn observability(
                 .iter()
                 .map(|(n, x, y)| (*n, x.as_slice(), y.as_slice()))
                 .collect();
-            kestrel_sim::plot::lines(
+            kestrel_sim::plot::windows(
                 staging.path(),
                 &format!("observability-rho-{}", traj.name),
                 &format!(
@@ -375,7 +375,6 @@ fn observability(
                 ),
                 "|ρ(B, S)|",
                 &refs,
-                false,
             )
             .map_err(|e| Failure::Runtime(e.to_string()))?;
         }

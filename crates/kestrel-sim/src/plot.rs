@@ -1,15 +1,21 @@
 //! Figures in the style of the paper's figures 5–13, as PNG and SVG, with an embedded font
 //! (DejaVu Sans, `assets/`; no system fonts needed).
 //!
-//! - [`trajectory`]: height against time; [`lines`]: any labelled lines;
+//! - [`trajectory`]: height against time; [`lines`]: any labelled lines; [`windows`]:
+//!   per-window values as steps;
 //! - [`rms`]: RMS error against time on a log scale for every variant (solid), with each
-//!   filter's predicted sigma (dashed, same colour).
+//!   filter's predicted sigma (dashed, a darker shade of the same colour, drawn on top) and
+//!   the true height on a secondary axis.
+//!
+//! The legend sits in its own panel right of the data; log axes carry 1-2-5 ticks, and tick
+//! labels have no trailing `.0`.
 
 use std::path::Path;
 use std::sync::Once;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::output::OutputError;
 use crate::stats::Summary;
@@ -25,8 +31,10 @@ fn register_font() {
     });
 }
 
-const WIDTH: u32 = 1000;
+const WIDTH: u32 = 1200;
 const HEIGHT: u32 = 620;
+/// The legend's panel, right of the plotting area (the legend never covers data).
+const LEGEND_WIDTH: u32 = 290;
 
 fn err(path: &Path) -> impl Fn(String) -> OutputError + '_ {
     move |message| OutputError::Plot {
@@ -35,13 +43,32 @@ fn err(path: &Path) -> impl Fn(String) -> OutputError + '_ {
     }
 }
 
+/// How a line is drawn.
+#[derive(Clone, Copy, PartialEq)]
+enum Stroke {
+    /// Solid, thin: a Monte Carlo RMS (noisy; drawn first).
+    Solid,
+    /// Dashed, thicker and darker, drawn over the solid lines: a filter's predicted σ, which
+    /// must stay visible where it coincides with its RMS.
+    Dashed,
+    /// Horizontal segments over `[x_i, x_{i+1})`: values that hold over a window.
+    Steps,
+}
+
 /// One line to draw.
 struct Line<'a> {
     label: String,
     xs: &'a [f64],
     ys: &'a [f64],
     color: RGBColor,
-    dashed: bool,
+    stroke: Stroke,
+}
+
+/// A context trace on a secondary axis (the true height on the error figures).
+struct Context<'a> {
+    label: &'a str,
+    xs: &'a [f64],
+    ys: &'a [f64],
 }
 
 fn colour(i: usize) -> RGBColor {
@@ -58,103 +85,285 @@ fn colour(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
+/// The colour darkened by mixing in black (for a σ line over its RMS line).
+fn darker(c: RGBColor) -> RGBColor {
+    let f = |v: u8| (f64::from(v) * 0.6).round() as u8;
+    RGBColor(f(c.0), f(c.1), f(c.2))
+}
+
+/// A tick label: the fewest decimals that represent the tick (to `1e-9` relative), so integers
+/// have no decimal point and no label carries a trailing zero (`2`, `0.2`, `0.05`, `999.96`).
+fn tick_label(v: f64) -> String {
+    if !v.is_finite() {
+        return String::new();
+    }
+    let tol = 1e-9 * v.abs().max(1e-300);
+    let decimals = (0..=15)
+        .find(|&d| {
+            let p = 10f64.powi(d);
+            ((v * p).round() / p - v).abs() <= tol
+        })
+        .unwrap_or(15) as usize;
+    let text = format!("{v:.decimals$}");
+    if text == "-0" { "0".to_string() } else { text }
+}
+
+/// Nice linear ticks over `[lo, hi]`: a step of 1, 2 or 5 times a power of ten, about six
+/// ticks.
+fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let span = (hi - lo).max(f64::MIN_POSITIVE);
+    let raw = span / 6.0;
+    let p = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * p)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * p);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
+}
+
+/// Log ticks over `[lo, hi]` (`0 < lo < hi`), as `log10` values: `1, 2, 5` times each power of
+/// ten while the range spans at most four decades, the powers of ten alone above.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let (a, b) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    let mantissas: &[f64] = if b - a <= 4 { &[1.0, 2.0, 5.0] } else { &[1.0] };
+    (a..=b)
+        .flat_map(|e| mantissas.iter().map(move |m| m * 10f64.powi(e)))
+        .filter(|v| *v >= lo && *v <= hi)
+        .map(f64::log10)
+        .collect()
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
     y_desc: &str,
     lines: &[Line],
     log: bool,
+    context: Option<&Context>,
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
+    // The whole figure, in backend pixels (the y tick labels are placed on it).
+    let full = root.clone();
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    let (plot_area, legend_area) = root.split_horizontally(WIDTH - LEGEND_WIDTH);
     let xmax = lines
         .iter()
-        .flat_map(|l| l.xs.last().copied())
+        .flat_map(|l| {
+            let n = l.xs.len();
+            // A step line's last value holds for one more window.
+            match (l.stroke, n) {
+                (Stroke::Steps, n) if n > 1 => Some(2.0 * l.xs[n - 1] - l.xs[n - 2]),
+                _ => l.xs.last().copied(),
+            }
+        })
         .fold(1.0, f64::max);
-    let finite = lines
+    let keep = |y: f64| y.is_finite() && (!log || y > 0.0);
+    let (lo, hi) = lines
         .iter()
         .flat_map(|l| l.ys.iter().copied())
-        .filter(|y| y.is_finite() && (!log || *y > 0.0));
-    let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-        (a.min(y), b.max(y))
-    });
-    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+        .filter(|y| keep(*y))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+            (a.min(y), b.max(y))
+        });
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() && lo < hi {
         (lo, hi)
+    } else if lo.is_finite() {
+        (lo * 0.5, lo * 2.0 + 1.0)
     } else {
         (0.1, 1.0)
     };
-    let stride = (lines.first().map_or(1, |l| l.xs.len()) / 1500).max(1);
-    let mut chart_builder = ChartBuilder::on(&root);
-    chart_builder
-        .caption(title, ("sans-serif", 22))
+    // The y axis is linear in the plotted value: the value itself, or its log10.
+    let (ylo, yhi, yticks) = if log {
+        let (l, h) = (lo / 1.15, hi * 1.15);
+        (l.log10(), h.log10(), log_ticks(l, h))
+    } else {
+        let pad = 0.05 * (hi - lo);
+        (lo - pad, hi + pad, linear_ticks(lo - pad, hi + pad))
+    };
+    let to_y = |y: f64| if log { y.log10() } else { y };
+    let mut chart = ChartBuilder::on(&plot_area)
         .margin(12)
         .x_label_area_size(45)
-        .y_label_area_size(70);
-    macro_rules! body {
-        ($chart:expr) => {{
-            let mut chart = $chart;
-            chart
-                .configure_mesh()
-                .x_desc("time [s]")
-                .y_desc(y_desc)
-                .label_style(("sans-serif", 14))
-                .draw()
-                .map_err(|e| e.to_string())?;
-            for l in lines {
-                let pts: Vec<(f64, f64)> =
-                    l.xs.iter()
-                        .zip(l.ys)
-                        .step_by(stride)
-                        .filter(|(_, y)| y.is_finite() && (!log || **y > 0.0))
-                        .map(|(x, y)| (*x, *y))
-                        .collect();
-                let style = ShapeStyle::from(&l.color).stroke_width(2);
-                let color = l.color;
-                if l.dashed {
+        .y_label_area_size(70)
+        .right_y_label_area_size(if context.is_some() { 70 } else { 0 })
+        .build_cartesian_2d(0.0..xmax, ylo..yhi)
+        .map_err(|e| e.to_string())?
+        .set_secondary_coord(0.0..xmax, {
+            let (a, b) = context.map_or((0.0, 1.0), |c| {
+                c.ys.iter()
+                    .filter(|v| v.is_finite())
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                        (a.min(*v), b.max(*v))
+                    })
+            });
+            // A flat trace (a level flight) gets a range of 10% of its level around it.
+            let pad = if b - a > 1e-3 * b.abs().max(a.abs()) {
+                0.05 * (b - a)
+            } else {
+                0.05 * b.abs().max(a.abs()).max(1.0)
+            };
+            (a - pad)..(b + pad)
+        });
+    // The y ticks are this module's own (1-2-5 on a log axis): plotters' mesh draws the x
+    // grid and labels and the axes; the y grid lines and labels are drawn here.
+    chart
+        .configure_mesh()
+        .x_desc("time [s]")
+        .y_desc(y_desc)
+        .x_label_formatter(&|v| tick_label(*v))
+        .disable_y_mesh()
+        .y_labels(0)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let grid = RGBColor(200, 200, 200);
+    // The plotting rectangle in backend pixels: the y axis maps [ylo, yhi] onto it linearly.
+    let (px_range, py_range) = chart.plotting_area().get_pixel_range();
+    for &t in &yticks {
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(0.0, t), (xmax, t)],
+                grid.stroke_width(1),
+            )))
+            .map_err(|e| e.to_string())?;
+        let frac = (yhi - t) / (yhi - ylo);
+        let py = py_range.start + (frac * f64::from(py_range.end - py_range.start)).round() as i32;
+        let label = tick_label(if log { 10f64.powf(t) } else { t });
+        let style = ("sans-serif", 14)
+            .into_font()
+            .into_text_style(&full)
+            .pos(Pos::new(HPos::Right, VPos::Center));
+        full.draw(&Text::new(label, (px_range.start - 8, py), style))
+            .map_err(|e| e.to_string())?;
+    }
+    let grey = RGBColor(160, 160, 160);
+    if let Some(c) = context {
+        chart
+            .configure_secondary_axes()
+            .y_desc(c.label)
+            .y_label_formatter(&|v| tick_label(*v))
+            .label_style(("sans-serif", 14).into_font().color(&grey))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let pts: Vec<(f64, f64)> =
+            c.xs.iter()
+                .zip(c.ys)
+                .filter(|(_, y)| y.is_finite())
+                .map(|(x, y)| (*x, *y))
+                .collect();
+        chart
+            .draw_secondary_series(LineSeries::new(pts, grey.stroke_width(1)))
+            .map_err(|e| e.to_string())?;
+    }
+    let stride = (lines.first().map_or(1, |l| l.xs.len()) / 1500).max(1);
+    // Solid lines first, the dashed σ lines over them.
+    for pass in [Stroke::Solid, Stroke::Steps, Stroke::Dashed] {
+        for l in lines.iter().filter(|l| l.stroke == pass) {
+            let pts: Vec<(f64, f64)> =
+                l.xs.iter()
+                    .zip(l.ys)
+                    .step_by(stride)
+                    .filter(|(_, y)| keep(**y))
+                    .map(|(x, y)| (*x, to_y(*y)))
+                    .collect();
+            match l.stroke {
+                Stroke::Solid => {
                     chart
-                        .draw_series(DashedLineSeries::new(pts, 6, 4, style))
-                        .map_err(|e| e.to_string())?
-                        .label(l.label.clone())
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2))
-                        });
-                } else {
+                        .draw_series(LineSeries::new(pts, l.color.stroke_width(1)))
+                        .map_err(|e| e.to_string())?;
+                }
+                Stroke::Dashed => {
+                    let style = darker(l.color).stroke_width(3);
                     chart
-                        .draw_series(LineSeries::new(pts, style))
-                        .map_err(|e| e.to_string())?
-                        .label(l.label.clone())
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                        });
+                        .draw_series(DashedLineSeries::new(pts, 9, 5, style))
+                        .map_err(|e| e.to_string())?;
+                }
+                Stroke::Steps => {
+                    // Each value over its window [x_i, x_{i+1}); the last one over as long as
+                    // the one before it.
+                    let style = l.color.stroke_width(3);
+                    let n = l.xs.len();
+                    let segments = (0..n).filter(|&i| keep(l.ys[i])).map(|i| {
+                        let x0 = l.xs[i];
+                        let x1 = if i + 1 < n {
+                            l.xs[i + 1]
+                        } else if n > 1 {
+                            x0 + (x0 - l.xs[n - 2])
+                        } else {
+                            xmax
+                        };
+                        PathElement::new(vec![(x0, to_y(l.ys[i])), (x1, to_y(l.ys[i]))], style)
+                    });
+                    chart.draw_series(segments).map_err(|e| e.to_string())?;
                 }
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(("sans-serif", 13))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| e.to_string())?;
-        }};
+        }
     }
-    if log {
-        let (lo, hi) = (lo * 0.8, hi * 1.25);
-        body!(
-            chart_builder
-                .build_cartesian_2d(0.0..xmax, (lo..hi).log_scale())
-                .map_err(|e| e.to_string())?
-        );
-    } else {
-        let pad = 0.05 * (hi - lo).max(1.0);
-        body!(
-            chart_builder
-                .build_cartesian_2d(0.0..xmax, (lo - pad)..(hi + pad))
-                .map_err(|e| e.to_string())?
-        );
-    }
+    legend(&legend_area, lines, context)?;
     root.present().map_err(|e| e.to_string())
 }
 
+/// The legend, in its own panel: a sample of each line and its label.
+fn legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    lines: &[Line],
+    context: Option<&Context>,
+) -> Result<(), String> {
+    let font = ("sans-serif", 14).into_font();
+    let row = 22;
+    let mut y = 40;
+    let mut entry = |sample: &dyn Fn(i32) -> Result<(), String>, label: &str| {
+        sample(y)?;
+        area.draw(&Text::new(label.to_string(), (48, y - 8), font.clone()))
+            .map_err(|e| e.to_string())?;
+        y += row;
+        Ok::<(), String>(())
+    };
+    for l in lines {
+        let (color, stroke) = (l.color, l.stroke);
+        entry(
+            &|y| {
+                let draw = |from: i32, to: i32, c: RGBColor, w: u32| {
+                    area.draw(&PathElement::new(
+                        vec![(from, y), (to, y)],
+                        c.stroke_width(w),
+                    ))
+                    .map_err(|e| e.to_string())
+                };
+                match stroke {
+                    Stroke::Solid => draw(8, 40, color, 2),
+                    Stroke::Steps => draw(8, 40, color, 3),
+                    Stroke::Dashed => {
+                        draw(8, 19, darker(color), 3)?;
+                        draw(26, 38, darker(color), 3)
+                    }
+                }
+            },
+            &l.label,
+        )?;
+    }
+    if let Some(c) = context {
+        let grey = RGBColor(160, 160, 160);
+        entry(
+            &|y| {
+                area.draw(&PathElement::new(
+                    vec![(8, y), (40, y)],
+                    grey.stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())
+            },
+            &format!("{} (right axis)", c.label),
+        )?;
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
 fn both(
     dir: &Path,
     stem: &str,
@@ -162,6 +371,7 @@ fn both(
     y_desc: &str,
     lines: &[Line],
     log: bool,
+    context: Option<&Context>,
 ) -> Result<(), OutputError> {
     register_font();
     let png = dir.join(format!("{stem}.png"));
@@ -171,6 +381,7 @@ fn both(
         y_desc,
         lines,
         log,
+        context,
     )
     .map_err(err(&png))?;
     let svg = dir.join(format!("{stem}.svg"));
@@ -180,6 +391,7 @@ fn both(
         y_desc,
         lines,
         log,
+        context,
     )
     .map_err(err(&svg))?;
     Ok(())
@@ -228,17 +440,49 @@ pub fn lines(
             xs,
             ys,
             color: colour(i),
-            dashed: false,
+            stroke: Stroke::Solid,
         })
         .collect();
-    both(dir, stem, title, y_desc, &lines, log)
+    both(dir, stem, title, y_desc, &lines, log, None)
 }
 
-/// RMS error (solid) and predicted sigma (dashed) of `channel` for the chosen variants.
+/// Values that hold over windows, `(label, window starts, values)`: each value drawn as a
+/// horizontal segment from its window's start to the next one's (the last as long as the one
+/// before it), so that a per-window statistic is not read as a curve through window starts.
 ///
 /// # Errors
 ///
 /// As [`trajectory`].
+pub fn windows(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    y_desc: &str,
+    series: &[(&str, &[f64], &[f64])],
+) -> Result<(), OutputError> {
+    let lines: Vec<Line> = series
+        .iter()
+        .enumerate()
+        .map(|(i, (label, xs, ys))| Line {
+            label: label.to_string(),
+            xs,
+            ys,
+            color: colour(i),
+            stroke: Stroke::Steps,
+        })
+        .collect();
+    both(dir, stem, title, y_desc, &lines, false, None)
+}
+
+/// RMS error (solid) and predicted sigma (dashed, darker, drawn over the RMS lines) of
+/// `channel` for the chosen variants, on a log scale with 1-2-5 ticks; `height`, if given, is
+/// the true height drawn in grey on a secondary axis, so that errors can be read against the
+/// manoeuvres.
+///
+/// # Errors
+///
+/// As [`trajectory`].
+#[allow(clippy::too_many_arguments)]
 pub fn rms(
     dir: &Path,
     stem: &str,
@@ -247,6 +491,7 @@ pub fn rms(
     channel: &str,
     unit: &str,
     variants: &[&str],
+    height: Option<&[f64]>,
 ) -> Result<(), OutputError> {
     let times = &summary.layout.times;
     let mut lines = Vec::new();
@@ -257,7 +502,7 @@ pub fn rms(
                 xs: times,
                 ys: &s.rms,
                 color: colour(i),
-                dashed: false,
+                stroke: Stroke::Solid,
             });
             if s.sigma.iter().any(|x| x.is_finite()) {
                 lines.push(Line {
@@ -265,11 +510,16 @@ pub fn rms(
                     xs: times,
                     ys: &s.sigma,
                     color: colour(i),
-                    dashed: true,
+                    stroke: Stroke::Dashed,
                 });
             }
         }
     }
+    let context = height.map(|ys| Context {
+        label: "true height [m]",
+        xs: times,
+        ys,
+    });
     both(
         dir,
         stem,
@@ -277,5 +527,42 @@ pub fn rms(
         &format!("RMS {channel} error [{unit}]"),
         &lines,
         true,
+        context.as_ref(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_have_no_useless_decimals() {
+        for (v, want) in [
+            (10.0, "10"),
+            (0.2, "0.2"),
+            (0.05, "0.05"),
+            (999.96, "999.96"),
+            (600.0, "600"),
+            (-0.0, "0"),
+            (1e-4, "0.0001"),
+        ] {
+            assert_eq!(tick_label(v), want, "{v}");
+        }
+    }
+
+    #[test]
+    fn log_ticks_are_one_two_five_per_decade() {
+        let t: Vec<String> = log_ticks(0.3, 12.0)
+            .into_iter()
+            .map(|l| tick_label(10f64.powf(l)))
+            .collect();
+        assert_eq!(t, ["0.5", "1", "2", "5", "10"]);
+        // Over more than four decades, the powers of ten alone.
+        assert_eq!(log_ticks(1e-3, 1e3).len(), 7);
+        let lin: Vec<String> = linear_ticks(0.0, 600.0)
+            .into_iter()
+            .map(tick_label)
+            .collect();
+        assert_eq!(lin, ["0", "100", "200", "300", "400", "500", "600"]);
+    }
 }

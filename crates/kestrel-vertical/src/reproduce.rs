@@ -210,11 +210,12 @@ impl Piece<'_> {
             } => plot::rms(
                 figures,
                 &format!("{}-{ch}-{kind}", r.name),
-                &format!("{}: {ch} error, proposed {kind} vs conventional", r.name),
+                &format!("{}: {ch} error, {}", r.name, vars.join(", ")),
                 &r.summary,
                 ch,
                 unit,
                 vars,
+                Some(&r.height),
             ),
         }
     }
@@ -269,7 +270,11 @@ pub fn write(
         pieces.push(Piece::Csv(r));
         if plots {
             pieces.push(Piece::Trajectory(r));
-            for (kind, vars) in [("feedforward", &ff), ("feedback", &fb)] {
+            // A comparison figure only for a proposed variant the scenario contains.
+            for (kind, vars) in [("feedforward", &ff), ("feedback", &fb)]
+                .into_iter()
+                .filter(|(kind, vars)| vars.iter().any(|v| *v == format!("proposed-{kind}")))
+            {
                 for (ch, unit) in [("altitude", "m"), ("velocity", "m/s")] {
                     pieces.push(Piece::Rms {
                         r,
