@@ -64,6 +64,13 @@ struct Line<'a> {
     stroke: Stroke,
 }
 
+/// A band of acceptable values, shaded across the time axis (a χ² band).
+struct Band {
+    lo: f64,
+    hi: f64,
+    label: String,
+}
+
 /// A context trace on a secondary axis (the true height on the error figures).
 struct Context<'a> {
     label: &'a str,
@@ -125,15 +132,28 @@ fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 /// Log ticks over `[lo, hi]` (`0 < lo < hi`), as `log10` values: `1, 2, 5` times each power of
-/// ten while the range spans at most four decades, the powers of ten alone above.
+/// ten while the range spans at most four decades (the powers of ten alone above); on a range
+/// too narrow for three of those, every integer mantissa `1..9`; narrower still, linear ticks.
 fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let (a, b) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
-    let mantissas: &[f64] = if b - a <= 4 { &[1.0, 2.0, 5.0] } else { &[1.0] };
-    (a..=b)
-        .flat_map(|e| mantissas.iter().map(move |m| m * 10f64.powi(e)))
-        .filter(|v| *v >= lo && *v <= hi)
-        .map(f64::log10)
-        .collect()
+    let with = |mantissas: &[f64]| -> Vec<f64> {
+        (a..=b)
+            .flat_map(|e| mantissas.iter().map(move |m| m * 10f64.powi(e)))
+            .filter(|v| *v >= lo && *v <= hi)
+            .collect()
+    };
+    let mut ticks = if b - a <= 4 {
+        with(&[1.0, 2.0, 5.0])
+    } else {
+        with(&[1.0])
+    };
+    if ticks.len() < 3 {
+        ticks = with(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+    }
+    if ticks.len() < 3 {
+        ticks = linear_ticks(lo, hi);
+    }
+    ticks.into_iter().map(f64::log10).collect()
 }
 
 fn draw<DB: DrawingBackend>(
@@ -143,6 +163,7 @@ fn draw<DB: DrawingBackend>(
     lines: &[Line],
     log: bool,
     context: Option<&Context>,
+    band: Option<&Band>,
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     // The whole figure, in backend pixels (the y tick labels are placed on it).
@@ -170,6 +191,12 @@ fn draw<DB: DrawingBackend>(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
             (a.min(y), b.max(y))
         });
+    let (lo, hi) = match band {
+        Some(b) if b.lo.is_finite() && b.hi.is_finite() && (!log || b.lo > 0.0) => {
+            (lo.min(b.lo), hi.max(b.hi))
+        }
+        _ => (lo, hi),
+    };
     let (lo, hi) = if lo.is_finite() && hi.is_finite() && lo < hi {
         (lo, hi)
     } else if lo.is_finite() {
@@ -260,6 +287,15 @@ fn draw<DB: DrawingBackend>(
             .draw_secondary_series(LineSeries::new(pts, grey.stroke_width(1)))
             .map_err(|e| e.to_string())?;
     }
+    let band_fill = RGBColor(225, 225, 225);
+    if let Some(b) = band.filter(|b| b.lo.is_finite() && b.hi.is_finite() && (!log || b.lo > 0.0)) {
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(0.0, to_y(b.lo)), (xmax, to_y(b.hi))],
+                band_fill.filled(),
+            )))
+            .map_err(|e| e.to_string())?;
+    }
     let stride = (lines.first().map_or(1, |l| l.xs.len()) / 1500).max(1);
     // Solid lines first, the dashed σ lines over them.
     for pass in [Stroke::Solid, Stroke::Steps, Stroke::Dashed] {
@@ -304,7 +340,12 @@ fn draw<DB: DrawingBackend>(
             }
         }
     }
-    legend(&legend_area, lines, context)?;
+    legend(
+        &legend_area,
+        lines,
+        context,
+        band.map(|b| (b.label.as_str(), band_fill)),
+    )?;
     root.present().map_err(|e| e.to_string())
 }
 
@@ -313,6 +354,7 @@ fn legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     lines: &[Line],
     context: Option<&Context>,
+    band: Option<(&str, RGBColor)>,
 ) -> Result<(), String> {
     let font = ("sans-serif", 14).into_font();
     let row = 22;
@@ -360,6 +402,15 @@ fn legend<DB: DrawingBackend>(
             &format!("{} (right axis)", c.label),
         )?;
     }
+    if let Some((label, fill)) = band {
+        entry(
+            &|y| {
+                area.draw(&Rectangle::new([(8, y - 6), (40, y + 6)], fill.filled()))
+                    .map_err(|e| e.to_string())
+            },
+            label,
+        )?;
+    }
     Ok(())
 }
 
@@ -372,6 +423,7 @@ fn both(
     lines: &[Line],
     log: bool,
     context: Option<&Context>,
+    band: Option<&Band>,
 ) -> Result<(), OutputError> {
     register_font();
     let png = dir.join(format!("{stem}.png"));
@@ -382,6 +434,7 @@ fn both(
         lines,
         log,
         context,
+        band,
     )
     .map_err(err(&png))?;
     let svg = dir.join(format!("{stem}.svg"));
@@ -392,6 +445,7 @@ fn both(
         lines,
         log,
         context,
+        band,
     )
     .map_err(err(&svg))?;
     Ok(())
@@ -443,7 +497,7 @@ pub fn lines(
             stroke: Stroke::Solid,
         })
         .collect();
-    both(dir, stem, title, y_desc, &lines, log, None)
+    both(dir, stem, title, y_desc, &lines, log, None, None)
 }
 
 /// Values that hold over windows, `(label, window starts, values)`: each value drawn as a
@@ -471,7 +525,7 @@ pub fn windows(
             stroke: Stroke::Steps,
         })
         .collect();
-    both(dir, stem, title, y_desc, &lines, false, None)
+    both(dir, stem, title, y_desc, &lines, false, None, None)
 }
 
 /// RMS error (solid) and predicted sigma (dashed, darker, drawn over the RMS lines) of
@@ -528,7 +582,65 @@ pub fn rms(
         &lines,
         true,
         context.as_ref(),
+        None,
     )
+}
+
+/// The ANEES of the chosen variants against time (log scale) with the two-sided 95% χ² band
+/// of the average over the runs shaded (Bar-Shalom, Li & Kirubarajan, *Estimation with
+/// Applications to Tracking and Navigation*, §5.4): a consistent filter's ANEES stays in the
+/// band about 95% of the time. The variants must share their state dimension (one band);
+/// variants without a NEES are left out. Returns whether a figure was drawn.
+///
+/// # Errors
+///
+/// As [`trajectory`].
+pub fn anees(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    summary: &Summary,
+    variants: &[&str],
+) -> Result<bool, OutputError> {
+    let times = &summary.layout.times;
+    let stats: Vec<_> = variants
+        .iter()
+        .filter_map(|v| summary.consistency.iter().find(|c| c.variant == *v))
+        .collect();
+    let Some(first) = stats.first() else {
+        return Ok(false);
+    };
+    let lines: Vec<Line> = stats
+        .iter()
+        .filter(|c| c.dof == first.dof)
+        .enumerate()
+        .filter_map(|(i, c)| {
+            let s = summary.series.iter().find(|s| s.variant == c.variant)?;
+            Some(Line {
+                label: c.variant.clone(),
+                xs: times,
+                ys: &s.anees,
+                color: colour(i),
+                stroke: Stroke::Solid,
+            })
+        })
+        .collect();
+    let band = Band {
+        lo: first.band.0,
+        hi: first.band.1,
+        label: format!("95% band, {} states, {} runs", first.dof, summary.runs),
+    };
+    both(
+        dir,
+        stem,
+        title,
+        &format!("ANEES ({} states: {} if consistent)", first.dof, first.dof),
+        &lines,
+        true,
+        None,
+        Some(&band),
+    )?;
+    Ok(true)
 }
 
 #[cfg(test)]
@@ -559,6 +671,13 @@ mod tests {
         assert_eq!(t, ["0.5", "1", "2", "5", "10"]);
         // Over more than four decades, the powers of ten alone.
         assert_eq!(log_ticks(1e-3, 1e3).len(), 7);
+        // Within a decade, every integer mantissa; within an integer step, linear ticks.
+        let narrow: Vec<String> = log_ticks(3.5, 8.2)
+            .into_iter()
+            .map(|l| tick_label(10f64.powf(l)))
+            .collect();
+        assert_eq!(narrow, ["4", "5", "6", "7", "8"]);
+        assert!(log_ticks(4.2, 4.8).len() >= 3);
         let lin: Vec<String> = linear_ticks(0.0, 600.0)
             .into_iter()
             .map(tick_label)

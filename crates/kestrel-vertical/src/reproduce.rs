@@ -185,6 +185,12 @@ enum Piece<'a> {
         ch: &'static str,
         unit: &'static str,
     },
+    /// The ANEES of one filter family (one state dimension) with its χ² band.
+    Anees {
+        r: &'a TrajectoryResult,
+        family: &'static str,
+        vars: &'a [&'a str],
+    },
 }
 
 impl Piece<'_> {
@@ -217,6 +223,18 @@ impl Piece<'_> {
                 vars,
                 Some(&r.height),
             ),
+            Piece::Anees { r, family, vars } => plot::anees(
+                figures,
+                &format!("{}-anees-{family}", r.name),
+                &format!(
+                    "{}: ANEES of the {family} filters, {}",
+                    r.name,
+                    vars.join(", ")
+                ),
+                &r.summary,
+                vars,
+            )
+            .map(|_| ()),
         }
     }
 }
@@ -265,11 +283,31 @@ pub fn write(
             Variant::ConventionalFeedforward.id(),
         ],
     );
+    let conventional = present(
+        resolved,
+        &[
+            Variant::ConventionalFeedback.id(),
+            Variant::ConventionalFeedforward.id(),
+        ],
+    );
+    let proposed = present(
+        resolved,
+        &[
+            Variant::ProposedFeedforward.id(),
+            Variant::ProposedFeedforwardEkf.id(),
+            Variant::ProposedFeedback.id(),
+        ],
+    );
     let mut pieces = Vec::new();
     for r in results {
         pieces.push(Piece::Csv(r));
         if plots {
             pieces.push(Piece::Trajectory(r));
+            for (family, vars) in [("conventional", &conventional), ("proposed", &proposed)] {
+                if !vars.is_empty() {
+                    pieces.push(Piece::Anees { r, family, vars });
+                }
+            }
             // A comparison figure only for a proposed variant the scenario contains.
             for (kind, vars) in [("feedforward", &ff), ("feedback", &fb)]
                 .into_iter()
