@@ -643,6 +643,128 @@ pub fn anees(
     Ok(true)
 }
 
+/// One row of a forest plot: a label, an estimate and its interval.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForestRow {
+    /// What is compared.
+    pub label: String,
+    /// The estimate.
+    pub estimate: f64,
+    /// The interval's lower end.
+    pub lo: f64,
+    /// The interval's upper end.
+    pub hi: f64,
+}
+
+/// A forest plot: one row per comparison, its estimate as a dot and its interval as a bar,
+/// against a vertical line at zero (no difference). Rows with a non-finite estimate are drawn
+/// as their label alone.
+///
+/// # Errors
+///
+/// As [`trajectory`].
+pub fn forest(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    x_desc: &str,
+    rows: &[ForestRow],
+) -> Result<(), OutputError> {
+    register_font();
+    let height = (120 + 30 * rows.len() as u32).max(260);
+    let png = dir.join(format!("{stem}.png"));
+    draw_forest(
+        BitMapBackend::new(&png, (WIDTH, height)).into_drawing_area(),
+        title,
+        x_desc,
+        rows,
+    )
+    .map_err(err(&png))?;
+    let svg = dir.join(format!("{stem}.svg"));
+    draw_forest(
+        SVGBackend::new(&svg, (WIDTH, height)).into_drawing_area(),
+        title,
+        x_desc,
+        rows,
+    )
+    .map_err(err(&svg))
+}
+
+fn draw_forest<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    x_desc: &str,
+    rows: &[ForestRow],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let full = root.clone();
+    let root = root
+        .titled(title, ("sans-serif", 20))
+        .map_err(|e| e.to_string())?;
+    let finite = |v: f64| v.is_finite();
+    let (lo, hi) = rows
+        .iter()
+        .flat_map(|r| [r.lo, r.hi, r.estimate])
+        .filter(|v| finite(*v))
+        .fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    let pad = 0.05 * (hi - lo).max(f64::MIN_POSITIVE);
+    let (xlo, xhi) = (lo - pad, hi + pad);
+    let n = rows.len().max(1) as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(520)
+        .build_cartesian_2d(xlo..xhi, -0.5..(n - 0.5))
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .x_label_formatter(&|v| tick_label(*v))
+        .disable_y_mesh()
+        .y_labels(0)
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, -0.5), (0.0, n - 0.5)],
+            BLACK.stroke_width(1),
+        )))
+        .map_err(|e| e.to_string())?;
+    let (px_range, py_range) = chart.plotting_area().get_pixel_range();
+    let color = colour(0);
+    for (k, r) in rows.iter().enumerate() {
+        // The first row at the top.
+        let y = n - 1.0 - k as f64;
+        if finite(r.lo) && finite(r.hi) {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(r.lo, y), (r.hi, y)],
+                    color.stroke_width(2),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        if finite(r.estimate) {
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (r.estimate, y),
+                    4,
+                    color.filled(),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        let frac = (n - 0.5 - y) / n;
+        let py = py_range.start + (frac * f64::from(py_range.end - py_range.start)).round() as i32;
+        let style = ("sans-serif", 13)
+            .into_font()
+            .into_text_style(&full)
+            .pos(Pos::new(HPos::Right, VPos::Center));
+        full.draw(&Text::new(r.label.clone(), (px_range.start - 8, py), style))
+            .map_err(|e| e.to_string())?;
+    }
+    full.present().map_err(|e| e.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

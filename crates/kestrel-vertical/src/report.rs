@@ -135,6 +135,63 @@ fn verdict_against(
     }
 }
 
+/// A forest plot's content: the file stem, title, axis label and rows.
+pub struct Forest {
+    /// File stem (`claim-ii-forest`).
+    pub stem: String,
+    /// Figure title.
+    pub title: String,
+    /// The x axis label.
+    pub x_desc: String,
+    /// One row per paired comparison.
+    pub rows: Vec<kestrel_sim::plot::ForestRow>,
+}
+
+/// The paired comparisons behind claims (i)–(iv), one forest plot per claim: for each
+/// trajectory and pair, the paired mean-square difference `a - b` over the claim's window with
+/// its 95% interval (`± 1.96` paired standard errors). Positive: `a` has the larger error.
+pub fn forests(results: &[TrajectoryResult]) -> Vec<Forest> {
+    let rows = |pairs: &[(&str, &str)], ch: &str, w: usize| -> Vec<kestrel_sim::plot::ForestRow> {
+        let mut out = Vec::new();
+        for r in results {
+            for &(a, b) in pairs {
+                if let Some(p) = r.summary.paired(a, b, ch, w) {
+                    let half = 1.96 * p.ms_difference_se;
+                    out.push(kestrel_sim::plot::ForestRow {
+                        label: format!("{}: {a} − {b} [{:.0}–{:.0} s]", r.name, p.start, p.end),
+                        estimate: p.ms_difference,
+                        lo: p.ms_difference - half,
+                        hi: p.ms_difference + half,
+                    });
+                }
+            }
+        }
+        out
+    };
+    let versus: Vec<(&str, &str)> = [PF, PB]
+        .iter()
+        .flat_map(|p| [CF, CFF].map(|c| (*p, c)))
+        .collect();
+    let claims: [(&str, &str, &str, Vec<(&str, &str)>, &[usize]); 4] = [
+        ("i", "altitude", "m²", versus.clone(), &[0]),
+        ("ii", "altitude", "m²", versus.clone(), &[1]),
+        ("iii", "velocity", "m²/s²", versus, &[0, 1]),
+        ("iv", "altitude", "m²", vec![(PF, PB), (CFF, CF)], &[1]),
+    ];
+    claims
+        .into_iter()
+        .filter_map(|(id, ch, unit, pairs, windows)| {
+            let rows: Vec<_> = windows.iter().flat_map(|&w| rows(&pairs, ch, w)).collect();
+            (!rows.is_empty()).then(|| Forest {
+                stem: format!("claim-{id}-forest"),
+                title: format!("claim ({id}): paired {ch} differences, 95% intervals"),
+                x_desc: format!("mean-square {ch} error difference, a − b [{unit}] (> 0: a worse)"),
+                rows,
+            })
+        })
+        .collect()
+}
+
 /// Every figure of the summaries that is not a finite number, one line each
 /// (`trajectory: variant channel window quantity = value`). Standard errors of a single run
 /// are undefined by construction and not listed.

@@ -185,6 +185,8 @@ enum Piece<'a> {
         ch: &'static str,
         unit: &'static str,
     },
+    /// The forest plot of one claim's paired comparisons.
+    Forest(crate::report::Forest),
     /// The ANEES of one filter family (one state dimension) with its χ² band.
     Anees {
         r: &'a TrajectoryResult,
@@ -223,6 +225,7 @@ impl Piece<'_> {
                 vars,
                 Some(&r.height),
             ),
+            Piece::Forest(ref f) => plot::forest(figures, &f.stem, &f.title, &f.x_desc, &f.rows),
             Piece::Anees { r, family, vars } => plot::anees(
                 figures,
                 &format!("{}-anees-{family}", r.name),
@@ -324,6 +327,13 @@ pub fn write(
                 }
             }
         }
+    }
+    if plots {
+        pieces.extend(
+            crate::report::forests(results)
+                .into_iter()
+                .map(Piece::Forest),
+        );
     }
     // Every piece is its own file, so they are written in parallel (rendering a figure is
     // most of the output's time); the first error aborts, and the staging directory is then
