@@ -172,7 +172,15 @@ pub fn forests(results: &[TrajectoryResult]) -> Vec<Forest> {
         .iter()
         .flat_map(|p| [CF, CFF].map(|c| (*p, c)))
         .collect();
-    let claims: [(&str, &str, &str, Vec<(&str, &str)>, &[usize]); 4] = [
+    // (claim, channel, unit, pairs, windows)
+    type ClaimComparisons<'a> = (
+        &'a str,
+        &'a str,
+        &'a str,
+        Vec<(&'a str, &'a str)>,
+        &'a [usize],
+    );
+    let claims: [ClaimComparisons; 4] = [
         ("i", "altitude", "m²", versus.clone(), &[0]),
         ("ii", "altitude", "m²", versus.clone(), &[1]),
         ("iii", "velocity", "m²/s²", versus, &[0, 1]),
