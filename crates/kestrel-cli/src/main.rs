@@ -349,6 +349,33 @@ fn observability(
         staging
             .write("observability.txt", txt.as_bytes())
             .map_err(|e| Failure::Runtime(e.to_string()))?;
+        // The singular values of every configuration's observability matrix, per height.
+        for &h in heights {
+            // The report's heights are copies of these: equal bit for bit.
+            let at: Vec<_> = rep
+                .at_heights
+                .iter()
+                .filter(|a| a.height.to_bits() == h.to_bits())
+                .collect();
+            let series: Vec<(&str, &[f64])> = at
+                .iter()
+                .map(|a| (a.config.id(), a.report.singular_values.as_slice()))
+                .collect();
+            let tol = at
+                .iter()
+                .map(|a| {
+                    a.report.tolerance / a.report.singular_values.first().copied().unwrap_or(1.0)
+                })
+                .fold(0.0, f64::max);
+            kestrel_sim::plot::spectrum(
+                staging.path(),
+                &format!("observability-singular-values-{h}m"),
+                &format!("observability at {h} m: normalised singular values per configuration"),
+                &series,
+                Some((tol, "rank tolerance")),
+            )
+            .map_err(|e| Failure::Runtime(e.to_string()))?;
+        }
         for traj in &resolved.trajectories {
             let mut series = Vec::new();
             for c in [Config::ConventionalBaroGps, Config::ProposedGps] {

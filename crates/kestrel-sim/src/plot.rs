@@ -32,6 +32,8 @@ fn register_font() {
 }
 
 const WIDTH: u32 = 1200;
+/// The x axis of the time-series figures.
+const TIME: &str = "time [s]";
 const HEIGHT: u32 = 620;
 /// The legend's panel, right of the plotting area (the legend never covers data).
 const LEGEND_WIDTH: u32 = 290;
@@ -105,6 +107,17 @@ fn tick_label(v: f64) -> String {
         return String::new();
     }
     let tol = 1e-9 * v.abs().max(1e-300);
+    if v != 0.0 && !(1e-3..1e6).contains(&v.abs()) {
+        // Scientific notation, with the fewest mantissa digits that represent the tick.
+        let digits = (0..=6)
+            .find(|&d| {
+                let text = format!("{v:.d$e}");
+                text.parse::<f64>()
+                    .is_ok_and(|back| (back - v).abs() <= tol)
+            })
+            .unwrap_or(6);
+        return format!("{v:.digits$e}");
+    }
     let decimals = (0..=15)
         .find(|&d| {
             let p = 10f64.powi(d);
@@ -156,9 +169,11 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     ticks.into_iter().map(f64::log10).collect()
 }
 
+#[allow(clippy::too_many_arguments)]
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
+    x_desc: &str,
     y_desc: &str,
     lines: &[Line],
     log: bool,
@@ -172,6 +187,13 @@ fn draw<DB: DrawingBackend>(
         .titled(title, ("sans-serif", 22))
         .map_err(|e| e.to_string())?;
     let (plot_area, legend_area) = root.split_horizontally(WIDTH - LEGEND_WIDTH);
+    // The x axis starts at the first abscissa (0 for a time series).
+    let xmin = lines
+        .iter()
+        .flat_map(|l| l.xs.first().copied())
+        .filter(|x| x.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let xmin = if xmin.is_finite() { xmin } else { 0.0 };
     let xmax = lines
         .iter()
         .flat_map(|l| {
@@ -218,9 +240,9 @@ fn draw<DB: DrawingBackend>(
         .x_label_area_size(45)
         .y_label_area_size(70)
         .right_y_label_area_size(if context.is_some() { 70 } else { 0 })
-        .build_cartesian_2d(0.0..xmax, ylo..yhi)
+        .build_cartesian_2d(xmin..xmax, ylo..yhi)
         .map_err(|e| e.to_string())?
-        .set_secondary_coord(0.0..xmax, {
+        .set_secondary_coord(xmin..xmax, {
             let (a, b) = context.map_or((0.0, 1.0), |c| {
                 c.ys.iter()
                     .filter(|v| v.is_finite())
@@ -238,9 +260,14 @@ fn draw<DB: DrawingBackend>(
         });
     // The y ticks are this module's own (1-2-5 on a log axis): plotters' mesh draws the x
     // grid and labels and the axes; the y grid lines and labels are drawn here.
-    chart
-        .configure_mesh()
-        .x_desc("time [s]")
+    // An axis of a few integer abscissae (an index) gets one tick per integer.
+    let index_axis =
+        xmax - xmin <= 12.0 && lines.iter().all(|l| l.xs.iter().all(|x| x.fract() == 0.0));
+    let mut mesh = chart.configure_mesh();
+    if index_axis {
+        mesh.x_labels((xmax - xmin) as usize + 1);
+    }
+    mesh.x_desc(x_desc)
         .y_desc(y_desc)
         .x_label_formatter(&|v| tick_label(*v))
         .disable_y_mesh()
@@ -254,7 +281,7 @@ fn draw<DB: DrawingBackend>(
     for &t in &yticks {
         chart
             .draw_series(std::iter::once(PathElement::new(
-                vec![(0.0, t), (xmax, t)],
+                vec![(xmin, t), (xmax, t)],
                 grid.stroke_width(1),
             )))
             .map_err(|e| e.to_string())?;
@@ -291,7 +318,7 @@ fn draw<DB: DrawingBackend>(
     if let Some(b) = band.filter(|b| b.lo.is_finite() && b.hi.is_finite() && (!log || b.lo > 0.0)) {
         chart
             .draw_series(std::iter::once(Rectangle::new(
-                [(0.0, to_y(b.lo)), (xmax, to_y(b.hi))],
+                [(xmin, to_y(b.lo)), (xmax, to_y(b.hi))],
                 band_fill.filled(),
             )))
             .map_err(|e| e.to_string())?;
@@ -309,8 +336,10 @@ fn draw<DB: DrawingBackend>(
                     .collect();
             match l.stroke {
                 Stroke::Solid => {
+                    // Thin for a noisy Monte Carlo series, thicker for a few points.
+                    let width = if l.xs.len() > 200 { 1 } else { 2 };
                     chart
-                        .draw_series(LineSeries::new(pts, l.color.stroke_width(1)))
+                        .draw_series(LineSeries::new(pts, l.color.stroke_width(width)))
                         .map_err(|e| e.to_string())?;
                 }
                 Stroke::Dashed => {
@@ -419,6 +448,7 @@ fn both(
     dir: &Path,
     stem: &str,
     title: &str,
+    x_desc: &str,
     y_desc: &str,
     lines: &[Line],
     log: bool,
@@ -430,6 +460,7 @@ fn both(
     draw(
         BitMapBackend::new(&png, (WIDTH, HEIGHT)).into_drawing_area(),
         title,
+        x_desc,
         y_desc,
         lines,
         log,
@@ -441,6 +472,7 @@ fn both(
     draw(
         SVGBackend::new(&svg, (WIDTH, HEIGHT)).into_drawing_area(),
         title,
+        x_desc,
         y_desc,
         lines,
         log,
@@ -497,7 +529,7 @@ pub fn lines(
             stroke: Stroke::Solid,
         })
         .collect();
-    both(dir, stem, title, y_desc, &lines, log, None, None)
+    both(dir, stem, title, TIME, y_desc, &lines, log, None, None)
 }
 
 /// Values that hold over windows, `(label, window starts, values)`: each value drawn as a
@@ -525,7 +557,7 @@ pub fn windows(
             stroke: Stroke::Steps,
         })
         .collect();
-    both(dir, stem, title, y_desc, &lines, false, None, None)
+    both(dir, stem, title, TIME, y_desc, &lines, false, None, None)
 }
 
 /// RMS error (solid) and predicted sigma (dashed, darker, drawn over the RMS lines) of
@@ -578,6 +610,7 @@ pub fn rms(
         dir,
         stem,
         title,
+        TIME,
         &format!("RMS {channel} error [{unit}]"),
         &lines,
         true,
@@ -634,6 +667,7 @@ pub fn anees(
         dir,
         stem,
         title,
+        TIME,
         &format!("ANEES ({} states: {} if consistent)", first.dof, first.dof),
         &lines,
         true,
@@ -641,6 +675,71 @@ pub fn anees(
         Some(&band),
     )?;
     Ok(true)
+}
+
+/// The normalised singular values `σ_i / σ_1` of one or more matrices against their index
+/// (log scale), with a dashed line at a rank tolerance: the values below it are the
+/// directions the data do not resolve. `(label, singular values in decreasing order)`; a zero
+/// is drawn at `1e-17` (below any tolerance in `f64`).
+///
+/// # Errors
+///
+/// As [`trajectory`].
+pub fn spectrum(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    series: &[(&str, &[f64])],
+    tolerance: Option<(f64, &str)>,
+) -> Result<(), OutputError> {
+    let normalised: Vec<(String, Vec<f64>, Vec<f64>)> = series
+        .iter()
+        .map(|(label, sv)| {
+            let top = sv.first().copied().unwrap_or(1.0);
+            let xs = (1..=sv.len()).map(|i| i as f64).collect();
+            let ys = sv.iter().map(|v| (v / top).max(1e-17)).collect();
+            (label.to_string(), xs, ys)
+        })
+        .collect();
+    let n = series
+        .iter()
+        .map(|(_, sv)| sv.len())
+        .max()
+        .unwrap_or(1)
+        .max(2);
+    let tol_x: Vec<f64> = vec![1.0, n as f64];
+    let tol_y: Vec<f64> = tolerance.map_or(Vec::new(), |(t, _)| vec![t, t]);
+    let mut lines: Vec<Line> = normalised
+        .iter()
+        .enumerate()
+        .map(|(i, (label, xs, ys))| Line {
+            label: label.clone(),
+            xs,
+            ys,
+            color: colour(i),
+            stroke: Stroke::Solid,
+        })
+        .collect();
+    if let Some((_, label)) = tolerance {
+        lines.push(Line {
+            label: label.to_string(),
+            xs: &tol_x,
+            ys: &tol_y,
+            color: RGBColor(120, 120, 120),
+            stroke: Stroke::Dashed,
+        });
+    }
+    both(
+        dir,
+        stem,
+        title,
+        "singular value index",
+        "σ_i / σ_1 (an exact zero drawn at 1e-17)",
+        &lines,
+        true,
+        None,
+        None,
+    )
 }
 
 /// One row of a forest plot: a label, an estimate and its interval.
@@ -778,7 +877,10 @@ mod tests {
             (999.96, "999.96"),
             (600.0, "600"),
             (-0.0, "0"),
-            (1e-4, "0.0001"),
+            (1e-4, "1e-4"),
+            (2e-10, "2e-10"),
+            (1.5e7, "1.5e7"),
+            (0.001, "0.001"),
         ] {
             assert_eq!(tick_label(v), want, "{v}");
         }
