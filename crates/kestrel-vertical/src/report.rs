@@ -135,6 +135,113 @@ fn verdict_against(
     }
 }
 
+/// Evidence lines, each carrying its numbers once: lines that differ only in the variants and
+/// trajectories they name (two variants with the same statistics, such as the feedforward and
+/// feedback forms of one filter before its first reset, or trajectories that coincide over a
+/// window) are merged into the first, which then lists the others it stands for.
+fn merge_evidence(lines: &[String], trajectories: &[&str]) -> Vec<String> {
+    let ids: Vec<&str> = crate::Variant::ALL.iter().map(|v| v.id()).collect();
+    // The line with every name blanked out (the key), its trajectory and its variants, in the
+    // order they appear. Names are whole words (a trailing `:` or `,` aside).
+    let names = |line: &str| -> (String, String, String) {
+        let (mut traj, mut vars) = (Vec::new(), Vec::new());
+        let key: Vec<String> = line
+            .split(' ')
+            .map(|word| {
+                let bare = word.trim_end_matches([':', ',']);
+                if trajectories.contains(&bare) {
+                    traj.push(bare);
+                    word.replacen(bare, "\u{1}", 1)
+                } else if ids.contains(&bare) {
+                    vars.push(bare);
+                    word.replacen(bare, "\u{1}", 1)
+                } else {
+                    word.to_string()
+                }
+            })
+            .collect();
+        (key.join(" "), traj.join(" "), vars.join(" vs "))
+    };
+    // (key, the first line, its variants, the others with the same numbers)
+    let mut out: Vec<(String, String, String, Vec<String>)> = Vec::new();
+    for line in lines {
+        let (key, traj, vars) = names(line);
+        match out.iter_mut().find(|(k, ..)| *k == key) {
+            Some((_, _, first_vars, also)) => {
+                let who = if vars == *first_vars {
+                    traj
+                } else {
+                    format!("{traj} ({vars})")
+                };
+                if !also.contains(&who) {
+                    also.push(who);
+                }
+            }
+            None => out.push((key, line.clone(), vars, Vec::new())),
+        }
+    }
+    out.into_iter()
+        .map(|(_, line, _, also)| {
+            if also.is_empty() {
+                line
+            } else {
+                format!("{line}; the same numbers on {}", also.join(", "))
+            }
+        })
+        .collect()
+}
+
+/// The first screen of the summary: per trajectory, the last window's altitude RMS of each
+/// variant with a 95% interval (`± 1.96` Monte Carlo standard errors: a normal approximation),
+/// and each claim's verdict in one line.
+fn at_a_glance(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Claim]) -> String {
+    let mut s = String::new();
+    let Some(last) = results
+        .first()
+        .and_then(|r| r.summary.windows.len().checked_sub(1))
+    else {
+        return s;
+    };
+    let (w0, w1) = results[0].summary.windows[last];
+    s.push_str("## At a glance\n\n");
+    s.push_str(&format!(
+        "Altitude RMS [m] over {w0:.0}-{w1:.0} s with its 95% interval (± 1.96 Monte Carlo standard errors), per trajectory:\n\n"
+    ));
+    s.push_str("| variant |");
+    for r in results {
+        s.push_str(&format!(" {} |", r.name));
+    }
+    s.push('\n');
+    s.push_str(&"|---".repeat(1 + results.len()));
+    s.push_str("|\n");
+    for v in &resolved.variants {
+        s.push_str(&format!("| {} |", v.id()));
+        for r in results {
+            match r.summary.window(v.id(), "altitude", last) {
+                Some(x) if x.rms_se.is_finite() => s.push_str(&format!(
+                    " {:.2} [{:.2}, {:.2}] |",
+                    x.rms,
+                    x.rms - 1.96 * x.rms_se,
+                    x.rms + 1.96 * x.rms_se
+                )),
+                Some(x) => s.push_str(&format!(" {:.2} |", x.rms)),
+                None => s.push_str(" – |"),
+            }
+        }
+        s.push('\n');
+    }
+    s.push('\n');
+    s.push_str("The paper's claims (evidence below):\n\n");
+    for c in claims {
+        s.push_str(&format!(
+            "- ({}) {} **{}.**\n",
+            c.id, c.statement, c.verdict
+        ));
+    }
+    s.push('\n');
+    s
+}
+
 /// A forest plot's content: the file stem, title, axis label and rows.
 pub struct Forest {
     /// File stem (`claim-ii-forest`).
@@ -419,6 +526,7 @@ pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Cla
     if results.iter().any(|r| r.summary.runs < 2) {
         s.push_str("> With a single run no Monte Carlo standard error exists: shown as n/a.\n\n");
     }
+    s.push_str(&at_a_glance(resolved, results, claims));
     for r in results {
         s.push_str(&format!("## {}\n\n", r.name));
         let ws = &r.summary.windows;
@@ -519,10 +627,36 @@ pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Cla
             "### ({}) {}\n\n**Verdict: {}.**\n\n",
             c.id, c.statement, c.verdict
         ));
-        for e in &c.evidence {
+        let names: Vec<&str> = results.iter().map(|r| r.name.as_str()).collect();
+        for e in merge_evidence(&c.evidence, &names) {
             s.push_str(&format!("- {e}\n"));
         }
         s.push('\n');
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::merge_evidence;
+
+    /// Lines that differ only in the names they carry merge into the first, which lists the
+    /// others; a line with other numbers stays apart.
+    #[test]
+    fn evidence_with_the_same_numbers_is_listed_once() {
+        let lines: Vec<String> = [
+            "t-1: altitude RMS: proposed-feedforward 3.667 vs conventional-feedback 3.106 (z = +6.8)",
+            "t-2: altitude RMS: proposed-feedforward 3.667 vs conventional-feedback 3.106 (z = +6.8)",
+            "t-1: altitude RMS: proposed-feedback 3.667 vs conventional-feedback 3.106 (z = +6.8)",
+            "t-1: altitude RMS: proposed-feedback 3.667 vs conventional-feedback 3.106 (z = +6.7)",
+        ]
+        .map(String::from)
+        .to_vec();
+        let merged = merge_evidence(&lines, &["t-1", "t-2"]);
+        assert_eq!(merged.len(), 2, "{merged:#?}");
+        assert!(merged[0].ends_with(
+            "; the same numbers on t-2, t-1 (proposed-feedback vs conventional-feedback)"
+        ));
+        assert_eq!(merged[1], lines[3]);
+    }
 }
