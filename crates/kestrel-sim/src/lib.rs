@@ -10,6 +10,7 @@
 //! - [`output`]: atomic output directories, CSV series;
 //! - `plot` (feature `plots`, on by default): PNG/SVG figures with an embedded font.
 
+pub mod bootstrap;
 pub mod engine;
 pub mod output;
 #[cfg(feature = "plots")]

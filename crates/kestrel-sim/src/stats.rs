@@ -8,8 +8,10 @@
 //!
 //! Per window `W` of epochs, the window mean square of run `r` is `m_r = mean_{k∈W} e_r,k²`;
 //! runs are independent, so the window RMS `sqrt(mean_r m_r)` has Monte Carlo standard error
-//! `se(m)/(2 RMS)` (delta method), with `se(m) = sd_r(m_r)/sqrt(R)`. Only sums are kept:
-//! memory does not grow with `R`.
+//! `se(m)/(2 RMS)` (delta method), with `se(m) = sd_r(m_r)/sqrt(R)`. The per-epoch statistics
+//! are sums, whose memory does not grow with `R`; the window mean squares `m_r` are kept per run
+//! (one value per variant, channel and window), for the bootstrap intervals and the tail
+//! diagnostic of [`crate::bootstrap`].
 //!
 //! ## Consistency bands
 //!
@@ -45,6 +47,8 @@ pub struct Accumulator {
     pair_d: Vec<f64>,
     pair_d2: Vec<f64>,
     scratch_m: Vec<f64>,
+    // [run][variant][channel][window]: m_r, for the bootstrap.
+    run_m: Vec<f64>,
     // [variant][run statistic]: Σ_r x, Σ_r x², count of finite values.
     rs_sum: Vec<f64>,
     rs_sum2: Vec<f64>,
@@ -92,6 +96,7 @@ impl Accumulator {
             pair_d: vec![0.0; v * v.saturating_sub(1) / 2 * c * w],
             pair_d2: vec![0.0; v * v.saturating_sub(1) / 2 * c * w],
             scratch_m: vec![0.0; v * c * w],
+            run_m: Vec::new(),
             rs_sum: vec![0.0; v * layout.run_stats.len()],
             rs_sum2: vec![0.0; v * layout.run_stats.len()],
             rs_count: vec![0; v * layout.run_stats.len()],
@@ -139,6 +144,7 @@ impl Accumulator {
                 self.scratch_m[j] = m;
             }
         }
+        self.run_m.extend_from_slice(&self.scratch_m);
         for (i, &x) in rec.run_stat.iter().enumerate() {
             if x.is_finite() {
                 self.rs_sum[i] += x;
@@ -172,6 +178,26 @@ impl Accumulator {
         let mut window_stats = Vec::new();
         let mut consistency = Vec::new();
         let nw = self.windows.len();
+        // The bootstrap over runs: every window RMS and every paired difference, in the pairs'
+        // order below.
+        let width = v * c * nw;
+        let mut pair_series = Vec::new();
+        for a in 0..v {
+            for b in a + 1..v {
+                for ci in 0..c {
+                    for w in 0..nw {
+                        pair_series.push(((a * c + ci) * nw + w, (b * c + ci) * nw + w));
+                    }
+                }
+            }
+        }
+        let boot = crate::bootstrap::intervals(
+            &self.run_m,
+            self.runs,
+            width,
+            &pair_series,
+            crate::seed::mix(settings.seed ^ 0xB007_57A9),
+        );
         for vi in 0..v {
             let mut channels = Vec::with_capacity(c);
             for ci in 0..c {
@@ -209,6 +235,8 @@ impl Accumulator {
                         epochs: hi - lo,
                         rms,
                         rms_se,
+                        rms_interval: boot.rms[j],
+                        tail_share: crate::bootstrap::tail_share(&self.run_m, self.runs, width, j),
                         predicted_sigma: (self.win_var[j] / r).sqrt(),
                         mean: self.win_mean[j] / r,
                     });
@@ -267,6 +295,7 @@ impl Accumulator {
                             end: settings.windows[w].1,
                             ms_difference: md,
                             ms_difference_se: (var / r).sqrt(),
+                            ms_difference_interval: boot.differences[j],
                         });
                     }
                 }
@@ -353,6 +382,12 @@ pub struct WindowStat {
     pub rms: f64,
     /// Its Monte Carlo standard error.
     pub rms_se: f64,
+    /// Its 95% bootstrap percentile interval over runs ([`crate::bootstrap`]).
+    pub rms_interval: (f64, f64),
+    /// The share of the window mean square carried by the worst 1% of runs
+    /// ([`crate::bootstrap`]): below 15% for Gaussian errors at 100 runs or more, but with a
+    /// probability under 1%.
+    pub tail_share: f64,
     /// The filter's predicted sigma over the window (RMS).
     pub predicted_sigma: f64,
     /// Window mean error (bias).
@@ -400,6 +435,8 @@ pub struct PairedStat {
     pub ms_difference: f64,
     /// Its standard error.
     pub ms_difference_se: f64,
+    /// Its 95% paired bootstrap percentile interval ([`crate::bootstrap`]).
+    pub ms_difference_interval: (f64, f64),
 }
 
 impl PairedStat {
@@ -487,6 +524,7 @@ impl Summary {
                 a: p.b,
                 b: p.a,
                 ms_difference: -p.ms_difference,
+                ms_difference_interval: (-p.ms_difference_interval.1, -p.ms_difference_interval.0),
                 ..p
             })
         })

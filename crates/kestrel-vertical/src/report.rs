@@ -191,9 +191,27 @@ fn merge_evidence(lines: &[String], trajectories: &[&str]) -> Vec<String> {
         .collect()
 }
 
+/// Above this share of a window mean square carried by the worst 1% of runs, the figure is
+/// flagged as decided by a few runs: Gaussian errors exceed it with a probability under 1% at
+/// 100 runs or more (`kestrel_sim::bootstrap`). Below 100 runs the worst 1% is less than one
+/// run and the diagnostic is not assessed ([`TAIL_MIN_RUNS`]).
+const TAIL_FLAG: f64 = 0.15;
+
+/// The fewest runs at which the tail diagnostic is assessed.
+const TAIL_MIN_RUNS: usize = 100;
+
+/// The relative half-width of a window RMS's interval that a flagged figure is asked to reach
+/// when the summary says how many runs it needs.
+const TARGET_HALF_WIDTH: f64 = 0.05;
+
+/// Whether a window figure is decided by a few runs (the tail diagnostic, at enough runs).
+fn heavy_tailed(r: &TrajectoryResult, x: &kestrel_sim::stats::WindowStat) -> bool {
+    r.summary.runs >= TAIL_MIN_RUNS && x.tail_share > TAIL_FLAG
+}
+
 /// The first screen of the summary: per trajectory, the last window's altitude RMS of each
-/// variant with a 95% interval (`± 1.96` Monte Carlo standard errors: a normal approximation),
-/// and each claim's verdict in one line.
+/// variant with its 95% bootstrap interval, each claim's verdict in one line, and the figures
+/// decided by a few runs.
 fn at_a_glance(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Claim]) -> String {
     let mut s = String::new();
     let Some(last) = results
@@ -205,7 +223,7 @@ fn at_a_glance(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Clai
     let (w0, w1) = results[0].summary.windows[last];
     s.push_str("## At a glance\n\n");
     s.push_str(&format!(
-        "Altitude RMS [m] over {w0:.0}-{w1:.0} s with its 95% interval (± 1.96 Monte Carlo standard errors), per trajectory:\n\n"
+        "Altitude RMS [m] over {w0:.0}-{w1:.0} s with its 95% bootstrap interval over runs, per trajectory (†: heavy-tailed, see below):\n\n"
     ));
     s.push_str("| variant |");
     for r in results {
@@ -218,12 +236,13 @@ fn at_a_glance(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Clai
         s.push_str(&format!("| {} |", v.id()));
         for r in results {
             match r.summary.window(v.id(), "altitude", last) {
-                Some(x) if x.rms_se.is_finite() => s.push_str(&format!(
-                    " {:.2} [{:.2}, {:.2}] |",
-                    x.rms,
-                    x.rms - 1.96 * x.rms_se,
-                    x.rms + 1.96 * x.rms_se
-                )),
+                Some(x) if x.rms_interval.0.is_finite() => {
+                    let mark = if heavy_tailed(r, x) { " †" } else { "" };
+                    s.push_str(&format!(
+                        " {:.2} [{:.2}, {:.2}]{mark} |",
+                        x.rms, x.rms_interval.0, x.rms_interval.1
+                    ))
+                }
                 Some(x) => s.push_str(&format!(" {:.2} |", x.rms)),
                 None => s.push_str(" – |"),
             }
@@ -231,6 +250,36 @@ fn at_a_glance(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Clai
         s.push('\n');
     }
     s.push('\n');
+    let mut heavy = Vec::new();
+    for r in results {
+        for x in r.summary.window_stats.iter().filter(|x| heavy_tailed(r, x)) {
+            let half = 0.5 * (x.rms_interval.1 - x.rms_interval.0);
+            let needed =
+                (r.summary.runs as f64 * (half / (TARGET_HALF_WIDTH * x.rms)).powi(2)).ceil();
+            heavy.push(format!(
+                "- {}: {} {} [{:.0}, {:.0}] s: the worst 1% of runs carry {:.1}% of the mean square; its interval's half-width is {:.0}% of the RMS, and about {needed:.0} runs would bring it to {:.0}%",
+                r.name,
+                x.variant,
+                x.channel,
+                x.start,
+                x.end,
+                100.0 * x.tail_share,
+                100.0 * half / x.rms,
+                100.0 * TARGET_HALF_WIDTH
+            ));
+        }
+    }
+    if !heavy.is_empty() {
+        s.push_str(&format!(
+            "† Heavy-tailed figures (the worst 1% of runs carry more than {:.0}% of the mean square, which Gaussian errors exceed with a probability under 1%): their standard errors are unreliable and the bootstrap intervals are the ones to read. The interval's half-width shrinks as one over the square root of the runs:\n\n",
+            100.0 * TAIL_FLAG
+        ));
+        for h in &heavy {
+            s.push_str(h);
+            s.push('\n');
+        }
+        s.push('\n');
+    }
     s.push_str("The paper's claims (evidence below):\n\n");
     for c in claims {
         s.push_str(&format!(
@@ -256,19 +305,18 @@ pub struct Forest {
 
 /// The paired comparisons behind claims (i)–(iv), one forest plot per claim: for each
 /// trajectory and pair, the paired mean-square difference `a - b` over the claim's window with
-/// its 95% interval (`± 1.96` paired standard errors). Positive: `a` has the larger error.
+/// its 95% paired bootstrap interval. Positive: `a` has the larger error.
 pub fn forests(results: &[TrajectoryResult]) -> Vec<Forest> {
     let rows = |pairs: &[(&str, &str)], ch: &str, w: usize| -> Vec<kestrel_sim::plot::ForestRow> {
         let mut out = Vec::new();
         for r in results {
             for &(a, b) in pairs {
                 if let Some(p) = r.summary.paired(a, b, ch, w) {
-                    let half = 1.96 * p.ms_difference_se;
                     out.push(kestrel_sim::plot::ForestRow {
                         label: format!("{}: {a} − {b} [{:.0}–{:.0} s]", r.name, p.start, p.end),
                         estimate: p.ms_difference,
-                        lo: p.ms_difference - half,
-                        hi: p.ms_difference + half,
+                        lo: p.ms_difference_interval.0,
+                        hi: p.ms_difference_interval.1,
                     });
                 }
             }
@@ -299,7 +347,7 @@ pub fn forests(results: &[TrajectoryResult]) -> Vec<Forest> {
             let rows: Vec<_> = windows.iter().flat_map(|&w| rows(&pairs, ch, w)).collect();
             (!rows.is_empty()).then(|| Forest {
                 stem: format!("claim-{id}-forest"),
-                title: format!("claim ({id}): paired {ch} differences, 95% intervals"),
+                title: format!("claim ({id}): paired {ch} differences, 95% bootstrap intervals"),
                 x_desc: format!("mean-square {ch} error difference, a − b [{unit}] (> 0: a worse)"),
                 rows,
             })
