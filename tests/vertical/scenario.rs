@@ -28,6 +28,10 @@ fn err(toml: &str) -> String {
 fn bad_inputs_name_their_field() {
     let cases: &[(&str, &str)] = &[
         ("[run]\nrunz = 3\n", "runz"),
+        ("[rates]\ngps_first = -1.0\n", "rates.gps_first"),
+        ("[rates]\ngps_first = 0.05\n", "rates.gps_first"),
+        ("[rates]\ngps_first = 601.0\n", "rates.gps_first"),
+        ("[rates]\ngps_first = nan\n", "rates.gps_first"),
         ("[baro]\nnoise_sigma = \"three\"\n", "noise_sigma"),
         ("[gps]\nnoise_sigma = -15.0\n", "gps.noise_sigma"),
         ("[baro]\nscale_sigma = nan\n", "baro.scale_sigma"),
@@ -106,4 +110,23 @@ fn a_stiff_baro_bias_gives_finite_figures() {
             assert!(c.time_averaged_anees.is_finite(), "{}: {c:?}", r.name);
         }
     }
+}
+
+/// The first GPS fix is a key: at 1 s the fixes are at baro epochs 10, 20, …, 6000.
+#[test]
+fn the_first_gps_fix_is_a_key() {
+    let r = Scenario::from_toml("[rates]\ngps_first = 1.0\n")
+        .unwrap()
+        .resolve()
+        .unwrap();
+    assert_eq!(r.gps_first_epoch, 10);
+    assert_eq!(
+        (r.gps_fix(0), r.gps_fix(10), r.gps_fix(15), r.gps_fix(20)),
+        (None, Some(0), None, Some(1))
+    );
+    assert_eq!(r.gps_epochs().count(), 600);
+    assert_eq!(r.gps_epochs().last(), Some(6000));
+    // The default: a fix at t = 0 and every second after, 601 in all.
+    let d = Scenario::default().resolve().unwrap();
+    assert_eq!((d.gps_fix(0), d.gps_epochs().count()), (Some(0), 601));
 }

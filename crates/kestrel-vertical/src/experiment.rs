@@ -318,8 +318,9 @@ impl VerticalExperiment {
             baro.push(baro_m.measure(&baro_state, self.truth.h[j * r.ins_per_baro], &mut rng));
         }
         let mut rng = seeds.rng(stream::GPS);
-        let gps = (0..=r.baro_epochs / r.baro_per_gps)
-            .map(|g| gps_m.measure(self.truth.h[g * r.baro_per_gps * r.ins_per_baro], &mut rng))
+        let gps = r
+            .gps_epochs()
+            .map(|j| gps_m.measure(self.truth.h[j * r.ins_per_baro], &mut rng))
             .collect();
         Ok(SensorData {
             f,
@@ -380,9 +381,9 @@ impl VerticalExperiment {
             }
             kf.update(&baro_m, &ins.h, &Vector1::new(ins.h - s.baro[j]), None)
                 .map_err(RunError::at(variant, t))?;
-            if j % r.baro_per_gps == 0 {
+            if let Some(g) = r.gps_fix(j) {
                 gps_inn
-                    .update(&mut kf, &gps_m, ins.h, s.gps[j / r.baro_per_gps])
+                    .update(&mut kf, &gps_m, ins.h, s.gps[g])
                     .map_err(RunError::at(variant, t))?;
             }
             if feedback {
@@ -461,9 +462,9 @@ impl VerticalExperiment {
                 }
                 b_c *= decay;
             }
-            if filtered && j % r.baro_per_gps == 0 {
+            if let Some(g) = r.gps_fix(j).filter(|_| filtered) {
                 gps_inn
-                    .update(&mut kf, &gps_m, lp.channel.h, s.gps[j / r.baro_per_gps])
+                    .update(&mut kf, &gps_m, lp.channel.h, s.gps[g])
                     .map_err(RunError::at(variant, t))?;
                 if feedback {
                     let c = kf

@@ -251,7 +251,7 @@ pub fn along(
         let mut steps = Vec::with_capacity(per_window);
         for j in j0..j0 + per_window {
             let h = truth.h[j * r.ins_per_baro];
-            let gps = j % r.baro_per_gps == 0;
+            let gps = r.gps_fix(j).is_some();
             let phi = match config {
                 Config::ProposedGps => to_faer(
                     affine

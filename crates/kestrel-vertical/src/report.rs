@@ -649,9 +649,7 @@ pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Cla
             ) else {
                 continue;
             };
-            let updates = (r.times.last().copied().unwrap_or(0.0) * resolved.scenario.rates.gps_hz)
-                .round() as usize
-                + 1;
+            let updates = resolved.gps_epochs().count();
             let band =
                 kestrel_analysis::consistency::average_chi_square_bounds(1, updates * n.runs, 0.05)
                     .map(|(a, b)| format!("[{a:.3}, {b:.3}]"))

@@ -92,6 +92,9 @@ pub struct Rates {
     pub baro_hz: f64,
     /// GPS rate, Hz.
     pub gps_hz: f64,
+    /// Time of the first GPS fix, s (a whole number of baro intervals; the paper gives no first
+    /// epoch): the fixes are at `gps_first + k / gps_hz`.
+    pub gps_first: f64,
 }
 
 impl Default for Rates {
@@ -100,6 +103,7 @@ impl Default for Rates {
             ins_hz: 100.0,
             baro_hz: 10.0,
             gps_hz: 1.0,
+            gps_first: 0.0,
         }
     }
 }
@@ -222,6 +226,8 @@ pub struct Resolved {
     pub ins_per_baro: usize,
     /// Baro intervals per GPS interval.
     pub baro_per_gps: usize,
+    /// The baro epoch of the first GPS fix (`rates.gps_first × rates.baro_hz`).
+    pub gps_first_epoch: usize,
     /// Baro epochs in a run (the output epochs are `0..=baro_epochs`).
     pub baro_epochs: usize,
     /// The conventional filter's discrete step over a baro interval (Van Loan).
@@ -250,6 +256,18 @@ impl Footprint {
 }
 
 impl Resolved {
+    /// The index of the GPS fix taken at baro epoch `j`, if one is (`gps_first_epoch`, then
+    /// every `baro_per_gps` epochs).
+    pub fn gps_fix(&self, j: usize) -> Option<usize> {
+        (j >= self.gps_first_epoch && (j - self.gps_first_epoch) % self.baro_per_gps == 0)
+            .then(|| (j - self.gps_first_epoch) / self.baro_per_gps)
+    }
+
+    /// The baro epochs of the GPS fixes, in order.
+    pub fn gps_epochs(&self) -> impl Iterator<Item = usize> + '_ {
+        (self.gps_first_epoch..=self.baro_epochs).step_by(self.baro_per_gps)
+    }
+
     /// INS step, s.
     pub fn ins_dt(&self) -> f64 {
         1.0 / self.scenario.rates.ins_hz
@@ -427,6 +445,21 @@ impl Scenario {
             ));
         }
         let baro_epochs = baro_epochs_f.round() as usize;
+        let first = rt.gps_first * rt.baro_hz;
+        if !(rt.gps_first.is_finite()
+            && rt.gps_first >= 0.0
+            && rt.gps_first <= r.duration
+            && (first - first.round()).abs() <= 1e-9 * first.max(1.0))
+        {
+            return Err(invalid(
+                "rates.gps_first",
+                format!(
+                    "must be a whole number of baro intervals (1 / {} s) in [0, run.duration], got {}",
+                    rt.baro_hz, rt.gps_first
+                ),
+            ));
+        }
+        let gps_first_epoch = first.round() as usize;
 
         let gains = match self.loop_.gains {
             Some([k1, k2, k3]) => {
@@ -568,6 +601,7 @@ impl Scenario {
             trajectories,
             ins_per_baro,
             baro_per_gps,
+            gps_first_epoch,
             baro_epochs,
             conventional_step,
             proposed_step,
