@@ -259,7 +259,7 @@ impl Resolved {
     /// The index of the GPS fix taken at baro epoch `j`, if one is (`gps_first_epoch`, then
     /// every `baro_per_gps` epochs).
     pub fn gps_fix(&self, j: usize) -> Option<usize> {
-        (j >= self.gps_first_epoch && (j - self.gps_first_epoch) % self.baro_per_gps == 0)
+        (j >= self.gps_first_epoch && (j - self.gps_first_epoch).is_multiple_of(self.baro_per_gps))
             .then(|| (j - self.gps_first_epoch) / self.baro_per_gps)
     }
 
