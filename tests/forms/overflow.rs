@@ -118,3 +118,36 @@ fn predict_at_the_edges_of_the_exponent_range_is_right_or_refused() {
         }
     }
 }
+
+/// An update near the top of the exponent range: `P = diag(1e308, 1)` measured with
+/// `r = 1e307`. `P⁺_00 = P r / (P + r) = 1e308 / 11` is finite, but several intermediate
+/// products are not if taken in the wrong order (the UD form's `D_j α_{j-1}` before dividing
+/// by `α_j`, the square-root form's `(S φ) φ^T` before its factor `γ`, and the rounding bound
+/// of the innovation variance before its factor `γ`: all three refused this update once, while
+/// the covariance forms accepted it). Every form in every mode must accept it with that
+/// variance to rounding: the conventional form's `P - k P` loses about `ε P / P⁺ = 11 ε` to
+/// cancellation, the others less; 64 ε covers every form.
+#[test]
+fn an_update_near_overflow_gets_one_verdict_from_every_form() {
+    use kestrel::core::LinearSensor;
+    use nalgebra::{Matrix1, Matrix1x2, Vector1};
+    let p = Matrix2::new(1e308, 0.0, 0.0, 1.0);
+    let sensor = LinearSensor {
+        h: Matrix1x2::new(1.0, 0.0),
+        r: Matrix1::new(1e307),
+    };
+    let want: f64 = 1e308 / 11.0;
+    for form in FormKind::ALL {
+        for mode in [UpdateMode::Batch, UpdateMode::Sequential] {
+            let mut f = AnyFilter::new(form, Vector2::zeros(), p, mode).unwrap();
+            let out = f.update(&sensor, &(), &Vector1::new(2.0), None);
+            let out = out.unwrap_or_else(|e| panic!("{form:?}/{mode:?}: {e}"));
+            assert!(out.is_accepted());
+            let p00 = f.covariance()[(0, 0)];
+            assert!(
+                ((p00 - want) / want).abs() <= 64.0 * f64::EPSILON,
+                "{form:?}/{mode:?}: {p00:e} vs {want:e}"
+            );
+        }
+    }
+}

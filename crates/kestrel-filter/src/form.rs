@@ -185,8 +185,11 @@ pub fn variance_bound<T: Scalar, const N: usize>(
 ) -> T {
     let gamma = c::<T>((N + 1) as f64) * eps::<T>();
     let three = c::<T>(3.0);
+    // Each product takes its factor γ first, so that no intermediate overflows where the bound
+    // itself does not (magnitudes near the top of the exponent range).
     (0..N).fold(T::zero(), |acc, j| {
         let (fj, gj) = (Float::abs(f[j]), g[j]);
-        acc + w[j] * gamma * (fj * (gj + gj) + three * gamma * gj * gj + fj * fj)
+        let (gf, gg) = (gamma * fj, gamma * gj);
+        acc + w[j] * (fj * (gg + gg) + three * gamma * gg * gj + gf * fj)
     })
 }

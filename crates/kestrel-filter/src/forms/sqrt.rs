@@ -123,7 +123,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for SqrtForm<T, N> {
         let a = T::one() / a_inv;
         let gamma = a / (T::one() + Float::sqrt(a * r));
         let sphi = self.s * phi;
-        self.s -= sphi * phi.transpose() * gamma;
+        // `γ φ^T` first: `(S φ) φ^T` alone can overflow where the update does not.
+        self.s -= sphi * (phi.transpose() * gamma);
         Ok(ScalarUpdate {
             gain: sphi * a,
             variance: a_inv,

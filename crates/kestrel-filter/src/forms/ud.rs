@@ -205,7 +205,8 @@ impl<T: Scalar, const N: usize> Form<T, N> for UdForm<T, N> {
                 });
             }
             let inv = T::one() / alpha;
-            d[j] = d[j] * alpha_prev * inv;
+            // The ratio first: `α_{j-1} / α_j <= 1`, so `D_j α_{j-1}` cannot overflow on the way.
+            d[j] *= alpha_prev * inv;
             b[j] = v[j];
             let pj = -f[j] * inv_prev;
             for i in 0..j {
