@@ -1,16 +1,26 @@
 //! The claim-by-claim report: each claim of the paper's §5.5 tested against our numbers.
 //!
-//! A difference counts as significant when the paired Monte Carlo z-score
-//! `|mean_r(m_a - m_b)| / se` exceeds 2 (about 95% two-sided): both variants of a run see the
-//! same random numbers, so the paired SE is the right yardstick.
+//! A difference counts when it is both significant and large enough to matter:
+//!
+//! - significant: the paired Monte Carlo z-score `mean_r(m_a - m_b) / se` (both variants of a
+//!   run see the same random numbers, so the paired SE is the right yardstick) gives a
+//!   two-sided p-value `P(χ²₁ > z²)`, and the family of tests behind one claim (every
+//!   trajectory and pair it compares) is corrected by Holm's step-down procedure at 5% (Holm,
+//!   *Scand. J. Statist.* 6, 1979): the `k`-th smallest p-value of `m` must be at most
+//!   `0.05 / (m - k + 1)`, and every smaller one must have passed;
+//! - large enough: the two window RMS values differ by at least [`EFFECT_FLOOR`] of the
+//!   smaller one, so that a millimetre at a thousand runs is not a verdict.
 
 use serde::Serialize;
 
 use crate::results::TrajectoryResult;
 use crate::scenario::Resolved;
 
-/// z-score above which a paired difference is called significant.
-pub const Z: f64 = 2.0;
+/// The family-wise level of the tests behind one claim (Holm).
+pub const ALPHA: f64 = 0.05;
+
+/// The smallest relative difference of two window RMS values that counts (of the smaller).
+pub const EFFECT_FLOOR: f64 = 0.05;
 
 /// One claim with its evidence and verdict.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -30,26 +40,69 @@ const CFF: &str = "conventional-feedforward";
 const PF: &str = "proposed-feedforward";
 const PB: &str = "proposed-feedback";
 
-/// `(a - b)` window comparison line and its sign: +1 a worse, -1 a better, 0 not significant.
-fn compare(r: &TrajectoryResult, a: &str, b: &str, ch: &str, w: usize) -> Option<(i32, String)> {
+/// One paired comparison of a claim's family, before the family's correction.
+struct Comparison {
+    z: f64,
+    /// `|RMS_a - RMS_b| / min(RMS_a, RMS_b)`.
+    effect: f64,
+    line: String,
+}
+
+/// The `(a - b)` window comparison of one trajectory.
+fn compare(r: &TrajectoryResult, a: &str, b: &str, ch: &str, w: usize) -> Option<Comparison> {
     let sa = r.summary.window(a, ch, w)?;
     let sb = r.summary.window(b, ch, w)?;
     let p = r.summary.paired(a, b, ch, w)?;
     let z = p.z();
-    let sign = if z > Z {
-        1
-    } else if z < -Z {
-        -1
-    } else {
-        0
-    };
-    Some((
-        sign,
-        format!(
-            "{}: {ch} RMS [{:.0}, {:.0}] s: {a} {:.3} ± {:.3} vs {b} {:.3} ± {:.3} (paired z = {:+.1})",
-            r.name, sa.start, sa.end, sa.rms, sa.rms_se, sb.rms, sb.rms_se, z
+    let effect = (sa.rms - sb.rms).abs() / sa.rms.min(sb.rms);
+    Some(Comparison {
+        z,
+        effect,
+        line: format!(
+            "{}: {ch} RMS [{:.0}, {:.0}] s: {a} {:.3} ± {:.3} vs {b} {:.3} ± {:.3} (paired z = {:+.1}, difference {:.0}% of the smaller)",
+            r.name,
+            sa.start,
+            sa.end,
+            sa.rms,
+            sa.rms_se,
+            sb.rms,
+            sb.rms_se,
+            z,
+            100.0 * effect
         ),
-    ))
+    })
+}
+
+/// The signs of a family of comparisons: `+1` where `a` is worse, `-1` better, `0` where the
+/// difference is not significant after Holm's correction or below [`EFFECT_FLOOR`].
+fn decide(family: &[Comparison]) -> Vec<i32> {
+    let m = family.len();
+    let p: Vec<f64> = family
+        .iter()
+        .map(|c| 1.0 - kestrel_core::stats::chi_square_cdf(1.0, c.z * c.z))
+        .collect();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&i, &j| p[i].total_cmp(&p[j]));
+    let mut significant = vec![false; m];
+    for (k, &i) in order.iter().enumerate() {
+        // NaN p-values (no standard error) never pass.
+        if p[i] <= ALPHA / (m - k) as f64 {
+            significant[i] = true;
+        } else {
+            break;
+        }
+    }
+    family
+        .iter()
+        .zip(&significant)
+        .map(|(c, &sig)| {
+            if sig && c.effect >= EFFECT_FLOOR {
+                if c.z > 0.0 { 1 } else { -1 }
+            } else {
+                0
+            }
+        })
+        .collect()
 }
 
 /// First time after which `a`'s RMS stays below `b`'s for at least 30 s (the convergence
@@ -89,27 +142,40 @@ fn verdict_against(
     w: usize,
     ev: &mut Vec<String>,
 ) -> String {
+    // The family: every (conventional, trajectory, proposed) comparison, corrected together.
+    let mut family = Vec::new();
+    let mut at = Vec::new();
+    for (ci, c) in convs.iter().enumerate() {
+        for (ri, r) in results.iter().enumerate() {
+            for p in props {
+                if let Some(cmp) = compare(r, p, c, ch, w) {
+                    at.push((ci, ri));
+                    family.push(cmp);
+                }
+            }
+        }
+    }
+    let signs = decide(&family);
+    ev.extend(family.into_iter().map(|c| c.line));
     let mut parts = Vec::new();
     let mut full = Vec::new();
     let mut evaluated = 0;
-    for c in convs {
+    for (ci, c) in convs.iter().enumerate() {
         let mut on = Vec::new();
         let mut seen = 0;
-        for r in results {
-            let mut all = true;
-            let mut any = false;
-            for p in props {
-                if let Some((s, line)) = compare(r, p, c, ch, w) {
-                    any = true;
-                    all &= s == want;
-                    ev.push(line);
-                }
+        for (ri, r) in results.iter().enumerate() {
+            let here: Vec<i32> = at
+                .iter()
+                .zip(&signs)
+                .filter(|(k, _)| **k == (ci, ri))
+                .map(|(_, s)| *s)
+                .collect();
+            if here.is_empty() {
+                continue;
             }
-            if any {
-                seen += 1;
-                if all {
-                    on.push(r.name.clone());
-                }
+            seen += 1;
+            if here.iter().all(|&s| s == want) {
+                on.push(r.name.clone());
             }
         }
         if seen == 0 {
@@ -468,16 +534,18 @@ fn evaluate_claims(results: &[TrajectoryResult]) -> Vec<Claim> {
     };
     claims.push(Claim { id: "iii", statement: "The proposed scheme's vertical-velocity error is larger, before and after convergence.", evidence: ev, verdict: v });
 
-    let mut ev = Vec::new();
-    let mut signs = Vec::new();
+    let mut family = Vec::new();
+    let mut which = Vec::new();
     for r in results {
         for (ff, fb) in [(PF, PB), (CFF, CF)] {
-            if let Some((s, line)) = compare(r, ff, fb, "altitude", 1) {
-                signs.push((ff, s));
-                ev.push(line);
+            if let Some(c) = compare(r, ff, fb, "altitude", 1) {
+                which.push(ff);
+                family.push(c);
             }
         }
     }
+    let signs: Vec<(&str, i32)> = which.into_iter().zip(decide(&family)).collect();
+    let ev: Vec<String> = family.into_iter().map(|c| c.line).collect();
     let prop_signs: Vec<i32> = signs
         .iter()
         .filter(|(f, _)| *f == PF)
@@ -488,7 +556,7 @@ fn evaluate_claims(results: &[TrajectoryResult]) -> Vec<Claim> {
     } else if prop_signs.iter().all(|&s| s == -1) {
         "holds".into()
     } else if prop_signs.iter().all(|&s| s == 0) {
-        "not reproduced: feedforward and feedback are statistically indistinguishable".into()
+        "not reproduced: feedforward and feedback are indistinguishable (no difference both significant after Holm's correction and at least 5% of the smaller RMS)".into()
     } else if prop_signs.contains(&-1) {
         "holds on some trajectories only".into()
     } else {
@@ -684,7 +752,37 @@ pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Cla
 
 #[cfg(test)]
 mod tests {
-    use super::merge_evidence;
+    use super::{Comparison, decide, merge_evidence};
+
+    fn cmp(z: f64, effect: f64) -> Comparison {
+        Comparison {
+            z,
+            effect,
+            line: String::new(),
+        }
+    }
+
+    /// Holm's step-down at 5%: with three tests the smallest p must pass 0.05/3, the next
+    /// 0.05/2, the last 0.05; a failure stops the sequence. z = 2.3 (p = 0.0214) passes alone
+    /// (0.0214 <= 0.05) but not as the smallest of three (0.0214 > 0.0167). A significant
+    /// difference under the effect floor does not count, and the sign follows z.
+    #[test]
+    fn holm_and_the_effect_floor_decide_together() {
+        assert_eq!(decide(&[cmp(2.3, 0.2)]), [1]);
+        assert_eq!(
+            decide(&[cmp(2.3, 0.2), cmp(0.1, 0.2), cmp(0.2, 0.2)]),
+            [0, 0, 0]
+        );
+        // z = 3 (p = 0.0027 <= 0.0167), then z = -2.5 (0.0124 <= 0.025), then 0.1: stops.
+        assert_eq!(
+            decide(&[cmp(0.1, 0.2), cmp(-2.5, 0.2), cmp(3.0, 0.2)]),
+            [0, -1, 1]
+        );
+        // Significant but 1% apart.
+        assert_eq!(decide(&[cmp(10.0, 0.01)]), [0]);
+        // No standard error: never significant.
+        assert_eq!(decide(&[cmp(f64::NAN, 0.2)]), [0]);
+    }
 
     /// Lines that differ only in the names they carry merge into the first, which lists the
     /// others; a line with other numbers stays apart.
