@@ -577,14 +577,20 @@ fn evaluate_claims(results: &[TrajectoryResult]) -> Vec<Claim> {
         if hspan < 1.0 {
             continue;
         }
-        let k0 = r.times.iter().position(|&t| t >= 100.0).unwrap_or(0);
+        // After convergence: from the start of the "after" window (window 1), where the
+        // filters' errors no longer carry their initial transient.
+        let Some(&(t0, t1)) = r.summary.windows.get(1) else {
+            continue;
+        };
+        let k0 = r.times.iter().position(|&t| t >= t0).unwrap_or(0);
+        let k1 = r.times.iter().rposition(|&t| t <= t1).map_or(k0, |k| k + 1);
         for (var, want) in [(PF, 1.0), (PB, -1.0)] {
             if let Some(s) = r.summary.series(var, "altitude") {
-                let rho = pearson(&s.rms[k0..], &r.height[k0..]);
+                let rho = pearson(&s.rms[k0..k1], &r.height[k0..k1]);
                 // A dependence counts when the correlation has the claimed sign and is at
                 // least moderate (|ρ| > 0.3): a definition, stated in the report.
                 ok.push((var, r.name.clone(), rho * want > 0.3));
-                ev.push(format!("{}: correlation of {var} altitude RMS with height (t >= 100 s): {rho:+.2} (paper: {})", r.name, if want > 0.0 { "positive" } else { "negative" }));
+                ev.push(format!("{}: correlation of {var} altitude RMS with height over {t0:.0}-{t1:.0} s (after convergence): {rho:+.2} (paper: {})", r.name, if want > 0.0 { "positive" } else { "negative" }));
             }
         }
     }
