@@ -492,12 +492,20 @@ fn evaluate_claims(results: &[TrajectoryResult]) -> Vec<Claim> {
     let convs = [CF, CFF];
     let mut claims = Vec::new();
 
+    // Claim (i) has two halves: worse over the first window, and better from about 50-90 s on
+    // (the crossover). Each gets its verdict.
     let mut ev = Vec::new();
-    let v = verdict_against(results, &props, &convs, 1, "altitude", 0, &mut ev);
+    let worse = verdict_against(results, &props, &convs, 1, "altitude", 0, &mut ev);
+    // Pairs compared, and those that do not stay below by 90 s.
+    let (mut crossings, mut late) = (0usize, 0usize);
     for r in results {
         for p in props {
             for c in convs {
                 if let Some(t) = crossing(r, p, c, "altitude") {
+                    crossings += 1;
+                    if t > 90.0 {
+                        late += 1;
+                    }
                     ev.push(format!(
                         "{}: {p} altitude RMS stays below {c} from t = {t:.1} s",
                         r.name
@@ -505,6 +513,8 @@ fn evaluate_claims(results: &[TrajectoryResult]) -> Vec<Claim> {
                 } else if r.summary.series(p, "altitude").is_some()
                     && r.summary.series(c, "altitude").is_some()
                 {
+                    crossings += 1;
+                    late += 1;
                     ev.push(format!(
                         "{}: {p} altitude RMS never stays below {c} for 30 s",
                         r.name
@@ -513,11 +523,20 @@ fn evaluate_claims(results: &[TrajectoryResult]) -> Vec<Claim> {
             }
         }
     }
+    let crossover = if crossings == 0 {
+        "not evaluated".to_string()
+    } else if late == 0 {
+        "holds".to_string()
+    } else if late == crossings {
+        "not reproduced (no crossover by 90 s)".to_string()
+    } else {
+        format!("holds in part ({} of {crossings} pairs cross by 90 s)", crossings - late)
+    };
     claims.push(Claim {
         id: "i",
         statement: "The proposed scheme converges more slowly and is worse for the first 50-90 s.",
         evidence: ev,
-        verdict: v,
+        verdict: format!("worse at first: {worse}; better from 50-90 s on: {crossover}"),
     });
 
     let mut ev = Vec::new();
