@@ -28,7 +28,7 @@ fn reproduce(c: &mut Criterion) {
     g.bench_function("write-outputs-with-figures", |b| {
         b.iter(|| {
             black_box(
-                write(&resolved, &results, &dir, Replace::IfKestrels, true, 0).expect("write"),
+                write(&resolved, &results, &dir, Replace::IfKestrels, true, 0, &[]).expect("write"),
             )
         })
     });

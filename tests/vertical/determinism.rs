@@ -59,6 +59,7 @@ fn written_outputs_are_the_same_with_any_thread_count() {
             Replace::IfKestrels,
             true,
             threads,
+            &[],
         )
         .unwrap();
         let mut out = Vec::new();

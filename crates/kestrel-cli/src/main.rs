@@ -63,6 +63,10 @@ struct RunOptions {
     /// either way; without this flag they make the exit code 1).
     #[arg(long)]
     allow_non_finite: bool,
+    /// Also run K independent replicates of the whole study (master seeds seed, seed + 1, …)
+    /// and write how often each claim's verdict came out to replicates.md.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    replicates: u16,
 }
 
 #[derive(Subcommand)]
@@ -219,6 +223,17 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
     .map_err(|e| Failure::Runtime(e.to_string()))?;
     let sim = start.elapsed();
     bar.finish_and_clear();
+    let mut extra = Vec::new();
+    if o.replicates > 1 {
+        let k = usize::from(o.replicates);
+        let tally = reproduce::replicates(&resolved, k, threads, |i| {
+            note(&format!("replicate {} of {k} done", i + 1));
+        })
+        .map_err(|e| Failure::Runtime(e.to_string()))?;
+        let text = tally.markdown(resolved.scenario.run.runs);
+        emit(&text)?;
+        extra.push(("replicates.md", text));
+    }
     let out = reproduce::write(
         &resolved,
         &results,
@@ -226,6 +241,7 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
         replace_policy(o.force),
         !o.no_plots,
         threads,
+        &extra,
     )
     .map_err(|e| match e {
         ReproduceError::Output(e) => output_failure(e),

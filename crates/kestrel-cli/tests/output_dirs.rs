@@ -360,3 +360,37 @@ fn a_full_disk_leaves_the_previous_results_and_no_staging_directory() {
     drop(mount);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// `--replicates K` runs K replicates of the study and writes how often each verdict came out,
+/// inside the same atomically replaced results directory: every claim's counts add up to K.
+#[test]
+fn replicates_tally_every_claim_over_k_studies() {
+    let d = scratch("replicates");
+    let o = kestrel(
+        &d,
+        &[
+            "run",
+            "s.toml",
+            "--out",
+            "res",
+            "--no-plots",
+            "--replicates",
+            "3",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(d.join("res/replicates.md")).unwrap();
+    assert!(md.contains("over 3 replicates"), "{md}");
+    let claims = md.matches("\n## (").count();
+    assert_eq!(claims, 5, "{md}");
+    // Each claim's table rows end in "| n of 3 |"; their n add up to 3 per claim.
+    let total: usize = md
+        .lines()
+        .filter_map(|l| l.strip_suffix(" of 3 |"))
+        .filter_map(|l| l.rsplit("| ").next())
+        .map(|n| n.trim().parse::<usize>().unwrap())
+        .sum();
+    assert_eq!(total, 3 * claims, "{md}");
+    assert_eq!(String::from_utf8_lossy(&o.stdout), md);
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -530,7 +530,10 @@ fn evaluate_claims(results: &[TrajectoryResult]) -> Vec<Claim> {
     } else if late == crossings {
         "not reproduced (no crossover by 90 s)".to_string()
     } else {
-        format!("holds in part ({} of {crossings} pairs cross by 90 s)", crossings - late)
+        format!(
+            "holds in part ({} of {crossings} pairs cross by 90 s)",
+            crossings - late
+        )
     };
     claims.push(Claim {
         id: "i",

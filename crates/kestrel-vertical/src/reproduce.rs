@@ -256,6 +256,7 @@ pub fn write(
     replace: Replace,
     plots: bool,
     threads: usize,
+    extra: &[(&str, String)],
 ) -> Result<PathBuf, ReproduceError> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -372,5 +373,90 @@ pub fn write(
         "summary.md",
         report::markdown(resolved, results, &claims).as_bytes(),
     )?;
+    for (name, text) in extra {
+        staging.write(name, text.as_bytes())?;
+    }
     Ok(staging.commit()?)
+}
+
+/// One claim's tally: its id, statement, and each distinct verdict with the replicates that
+/// gave it.
+pub type ClaimTally = (&'static str, &'static str, Vec<(String, usize)>);
+
+/// How often each claim's verdict came out over independent replicates of the whole study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplicateTally {
+    /// The master seed of each replicate.
+    pub seeds: Vec<u64>,
+    /// Per claim: its id, statement, and each distinct verdict with the replicates that gave it
+    /// (most frequent first).
+    pub claims: Vec<ClaimTally>,
+}
+
+/// Runs `k` independent replicates of the study, the `i`-th with master seed
+/// `scenario seed + i` (so the first is the study itself), and tallies each claim's verdicts.
+/// `progress(i)` is called after replicate `i`.
+///
+/// # Errors
+///
+/// As [`simulate`].
+pub fn replicates(
+    resolved: &Resolved,
+    k: usize,
+    threads: usize,
+    mut progress: impl FnMut(usize),
+) -> Result<ReplicateTally, ReproduceError> {
+    let mut seeds = Vec::with_capacity(k);
+    let mut tally: Vec<ClaimTally> = Vec::new();
+    for i in 0..k {
+        let mut r = resolved.clone();
+        r.scenario.run.seed = resolved.scenario.run.seed.wrapping_add(i as u64);
+        seeds.push(r.scenario.run.seed);
+        let results = simulate(&r, threads, |_, _, _| {})?;
+        for c in report::evaluate(&results) {
+            let entry = match tally.iter_mut().find(|t| t.0 == c.id) {
+                Some(e) => e,
+                None => {
+                    tally.push((c.id, c.statement, Vec::new()));
+                    tally.last_mut().expect("just pushed")
+                }
+            };
+            match entry.2.iter_mut().find(|(v, _)| *v == c.verdict) {
+                Some((_, n)) => *n += 1,
+                None => entry.2.push((c.verdict, 1)),
+            }
+        }
+        progress(i);
+    }
+    for t in &mut tally {
+        t.2.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    }
+    Ok(ReplicateTally {
+        seeds,
+        claims: tally,
+    })
+}
+
+impl ReplicateTally {
+    /// The tally as Markdown (`replicates.md`).
+    pub fn markdown(&self, runs: usize) -> String {
+        let k = self.seeds.len();
+        let mut s = format!(
+            "# kestrel: the claims' verdicts over {k} replicates\n\n{k} independent replicates of the whole study ({runs} runs per trajectory each; master seeds {} to {}). A verdict that changes between replicates is decided by the draw, not by the filters.\n\n",
+            self.seeds.first().copied().unwrap_or(0),
+            self.seeds.last().copied().unwrap_or(0)
+        );
+        for (id, statement, verdicts) in &self.claims {
+            s.push_str(&format!(
+                "## ({id}) {statement}\n\n| verdict | replicates |\n|---|---|\n"
+            ));
+            for (v, n) in verdicts {
+                // A `|` inside a cell would end it.
+                let v = v.replace('|', "\\|");
+                s.push_str(&format!("| {v} | {n} of {k} |\n"));
+            }
+            s.push('\n');
+        }
+        s
+    }
 }
