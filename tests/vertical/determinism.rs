@@ -81,12 +81,12 @@ fn written_outputs_are_the_same_with_any_thread_count() {
     let one = files(1);
     let three = files(3);
     let _ = std::fs::remove_dir_all(&base);
-    // 3 trajectories: a CSV each, 7 figures each (height, four error figures, two ANEES) as
-    // PNG and SVG; the forest plots of the claims whose window exists (one window: claims (i)
+    // 3 trajectories: a CSV each, 8 figures each (height, four error figures, two ANEES, the
+    // NIS) as PNG and SVG; the forest plots of the claims whose window exists (one window: claims (i)
     // and (iii)); the three summaries and the marker that says kestrel wrote the directory.
     assert_eq!(
         one.len(),
-        3 + 3 * 7 * 2 + 2 * 2 + 3 + 1,
+        3 + 3 * 8 * 2 + 2 * 2 + 3 + 1,
         "{:?}",
         one.iter().map(|f| &f.0).collect::<Vec<_>>()
     );

@@ -81,6 +81,7 @@ fn fold<E: std::error::Error>(
 ///             channels: vec![Channel { name: "x".into(), unit: "m".into() }],
 ///             times: vec![0.0, 1.0],
 ///             nees_dof: vec![0],
+///             nis_dof: vec![0],
 ///             run_stats: vec![],
 ///         }
 ///     }
@@ -181,6 +182,7 @@ mod tests {
                 }],
                 times: vec![0.0, 1.0],
                 nees_dof: vec![1],
+                nis_dof: vec![0],
                 run_stats: vec![],
             }
         }

@@ -677,6 +677,62 @@ pub fn anees(
     Ok(true)
 }
 
+/// The average NIS of the chosen variants' updates against time (at the epochs with an
+/// update), with the 95% χ² band of that average over the runs shaded: a consistent filter's
+/// stays in it about 95% of the time, and one whose innovations are larger than it predicts
+/// sits above it. The variants must share their measurement dimension (one band). Returns
+/// whether a figure was drawn.
+///
+/// # Errors
+///
+/// As [`trajectory`].
+pub fn anis(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    summary: &Summary,
+    variants: &[&str],
+) -> Result<bool, OutputError> {
+    let times = &summary.layout.times;
+    let series: Vec<_> = variants
+        .iter()
+        .filter_map(|v| summary.series.iter().find(|s| s.variant == *v))
+        .filter(|s| s.nis_band.is_some())
+        .collect();
+    let Some(band) = series.first().and_then(|s| s.nis_band) else {
+        return Ok(false);
+    };
+    let lines: Vec<Line> = series
+        .iter()
+        .filter(|s| s.nis_band == Some(band))
+        .enumerate()
+        .map(|(i, s)| Line {
+            label: s.variant.clone(),
+            xs: times,
+            ys: &s.anis,
+            color: colour(i),
+            stroke: Stroke::Solid,
+        })
+        .collect();
+    let band = Band {
+        lo: band.0,
+        hi: band.1,
+        label: format!("95% band, {} runs", summary.runs),
+    };
+    both(
+        dir,
+        stem,
+        title,
+        TIME,
+        "average NIS (1 if consistent)",
+        &lines,
+        false,
+        None,
+        Some(&band),
+    )?;
+    Ok(true)
+}
+
 /// The normalised singular values `σ_i / σ_1` of one or more matrices against their index
 /// (log scale), with a dashed line at a rank tolerance: the values below it are the
 /// directions the data do not resolve. `(label, singular values in decreasing order)`; a zero

@@ -22,6 +22,8 @@ pub struct Layout {
     pub times: Vec<f64>,
     /// Per variant: the NEES degrees of freedom (0 if the variant has no filter).
     pub nees_dof: Vec<usize>,
+    /// Per variant: the dimension of the measurement whose NIS it records per epoch (0: none).
+    pub nis_dof: Vec<usize>,
     /// Names of per-run scalar statistics each variant may record (averaged over runs).
     pub run_stats: Vec<String>,
 }
@@ -45,6 +47,8 @@ pub struct RunRecord {
     pub variance: Vec<f64>,
     /// `[variant][epoch]` NEES (NaN where none).
     pub nees: Vec<f64>,
+    /// `[variant][epoch]` NIS of the update at that epoch (NaN where none).
+    pub nis: Vec<f64>,
     /// `[variant][statistic]` per-run scalars (NaN where none).
     pub run_stat: Vec<f64>,
 }
@@ -64,6 +68,7 @@ impl RunRecord {
             error: vec![f64::NAN; v * c * e],
             variance: vec![f64::NAN; v * c * e],
             nees: vec![f64::NAN; v * e],
+            nis: vec![f64::NAN; v * e],
             run_stat: vec![f64::NAN; v * layout.run_stats.len()],
         }
     }
@@ -83,6 +88,11 @@ impl RunRecord {
     #[inline]
     pub fn set_nees(&mut self, variant: usize, epoch: usize, nees: f64) {
         self.nees[variant * self.epochs + epoch] = nees;
+    }
+    /// Records the NIS of an update at an epoch.
+    #[inline]
+    pub fn set_nis(&mut self, variant: usize, epoch: usize, nis: f64) {
+        self.nis[variant * self.epochs + epoch] = nis;
     }
     /// Records per-run statistic `stat` (an index into `Layout::run_stats`) of a variant.
     #[inline]

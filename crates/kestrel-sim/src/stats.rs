@@ -37,6 +37,9 @@ pub struct Accumulator {
     sum_e2: Vec<f64>,
     sum_var: Vec<f64>,
     sum_nees: Vec<f64>,
+    // [variant][epoch]: Σ_r NIS and the runs with an update at that epoch.
+    sum_nis: Vec<f64>,
+    count_nis: Vec<usize>,
     windows: Vec<(usize, usize)>,
     // [variant][channel][window]: Σ_r m_r, Σ_r m_r², Σ_r mean_k P
     win_m: Vec<f64>,
@@ -88,6 +91,8 @@ impl Accumulator {
             sum_e2: vec![0.0; v * c * e],
             sum_var: vec![0.0; v * c * e],
             sum_nees: vec![0.0; v * e],
+            sum_nis: vec![0.0; v * e],
+            count_nis: vec![0; v * e],
             windows: window_indices(&layout.times, windows),
             win_m: vec![0.0; v * c * w],
             win_m2: vec![0.0; v * c * w],
@@ -122,6 +127,17 @@ impl Accumulator {
         }
         for (sn, &x) in self.sum_nees.iter_mut().zip(&rec.nees) {
             *sn += x;
+        }
+        for ((sn, cn), &x) in self
+            .sum_nis
+            .iter_mut()
+            .zip(&mut self.count_nis)
+            .zip(&rec.nis)
+        {
+            if x.is_finite() {
+                *sn += x;
+                *cn += 1;
+            }
         }
         let nw = self.windows.len();
         for vc in 0..v * c {
@@ -268,10 +284,30 @@ impl Accumulator {
                     });
                 }
             }
+            // The average NIS over the runs updating at each epoch, and the 95% band of the
+            // average of R values of χ²(m): [χ²_{Rm}(0.025), χ²_{Rm}(0.975)] / R.
+            let anis: Vec<f64> = (0..e)
+                .map(|k| {
+                    let n = self.count_nis[vi * e + k];
+                    if n > 0 {
+                        self.sum_nis[vi * e + k] / n as f64
+                    } else {
+                        f64::NAN
+                    }
+                })
+                .collect();
+            let m = layout.nis_dof.get(vi).copied().unwrap_or(0);
+            let nis_band = (m > 0).then(|| {
+                let n = (m * self.runs) as f64;
+                let q = |p| chi_square_quantile(n, p).map(|q| q / r).unwrap_or(f64::NAN);
+                (q(0.025), q(0.975))
+            });
             series.push(VariantSeries {
                 variant: layout.variants[vi].clone(),
                 channels,
                 anees,
+                anis,
+                nis_band,
             });
         }
         let mut paired = Vec::new();
@@ -363,6 +399,10 @@ pub struct VariantSeries {
     pub channels: Vec<ChannelSeries>,
     /// ANEES per epoch (NaN if the variant has no filter).
     pub anees: Vec<f64>,
+    /// The average NIS over the runs per epoch (NaN at epochs without an update).
+    pub anis: Vec<f64>,
+    /// The 95% band of that average for a consistent filter (`None`: no NIS recorded).
+    pub nis_band: Option<(f64, f64)>,
 }
 
 /// Window statistics of one (variant, channel).

@@ -56,19 +56,20 @@ struct GpsInnovations {
 }
 
 impl GpsInnovations {
-    /// Applies the GPS measurement `m = h_nav - h_GPS` to `kf` and keeps its innovation.
+    /// Applies the GPS measurement `m = h_nav - h_GPS` to `kf`, keeps its innovation and
+    /// returns its NIS.
     fn update<const N: usize>(
         &mut self,
         kf: &mut AnyFilter<f64, N>,
         gps: &GpsMeasurement,
         h_nav: f64,
         h_gps: f64,
-    ) -> Result<(), FilterError> {
+    ) -> Result<f64, FilterError> {
         let o = kf.update(gps, &(), &Vector1::new(h_nav - h_gps), None)?;
         let inn = o.innovation();
         self.residuals.push(inn.residual[0] / inn.s[(0, 0)].sqrt());
         self.nis.push(inn.nis);
-        Ok(())
+        Ok(inn.nis)
     }
 }
 
@@ -382,9 +383,10 @@ impl VerticalExperiment {
             kf.update(&baro_m, &ins.h, &Vector1::new(ins.h - s.baro[j]), None)
                 .map_err(RunError::at(variant, t))?;
             if let Some(g) = r.gps_fix(j) {
-                gps_inn
+                let nis = gps_inn
                     .update(&mut kf, &gps_m, ins.h, s.gps[g])
                     .map_err(RunError::at(variant, t))?;
+                out.set_nis(v, j, nis);
             }
             if feedback {
                 let c = kf.reset(&[0, 1]).map_err(RunError::at(variant, t))?;
@@ -463,9 +465,10 @@ impl VerticalExperiment {
                 b_c *= decay;
             }
             if let Some(g) = r.gps_fix(j).filter(|_| filtered) {
-                gps_inn
+                let nis = gps_inn
                     .update(&mut kf, &gps_m, lp.channel.h, s.gps[g])
                     .map_err(RunError::at(variant, t))?;
+                out.set_nis(v, j, nis);
                 if feedback {
                     let c = kf
                         .reset(&[0, 1, 2, 3, 4])
@@ -527,6 +530,13 @@ impl Experiment for VerticalExperiment {
                 .variants
                 .iter()
                 .map(|v| v.nees_dof())
+                .collect(),
+            // Every filter records the NIS of its scalar GPS updates.
+            nis_dof: self
+                .resolved
+                .variants
+                .iter()
+                .map(|v| usize::from(v.nees_dof() > 0))
                 .collect(),
             run_stats: RUN_STATS.iter().map(|s| s.to_string()).collect(),
         }

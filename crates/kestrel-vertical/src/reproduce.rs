@@ -185,6 +185,11 @@ enum Piece<'a> {
         ch: &'static str,
         unit: &'static str,
     },
+    /// The average GPS NIS of every filter with its χ² band.
+    Anis {
+        r: &'a TrajectoryResult,
+        vars: &'a [&'a str],
+    },
     /// The forest plot of one claim's paired comparisons.
     Forest(crate::report::Forest),
     /// The ANEES of one filter family (one state dimension) with its χ² band.
@@ -225,6 +230,14 @@ impl Piece<'_> {
                 vars,
                 Some(&r.height),
             ),
+            Piece::Anis { r, vars } => plot::anis(
+                figures,
+                &format!("{}-nis", r.name),
+                &format!("{}: average GPS NIS of the filters", r.name),
+                &r.summary,
+                vars,
+            )
+            .map(|_| ()),
             Piece::Forest(ref f) => plot::forest(figures, &f.stem, &f.title, &f.x_desc, &f.rows),
             Piece::Anees { r, family, vars } => plot::anees(
                 figures,
@@ -302,11 +315,15 @@ pub fn write(
             Variant::ProposedFeedback.id(),
         ],
     );
+    let filters: Vec<&str> = conventional.iter().chain(&proposed).copied().collect();
     let mut pieces = Vec::new();
     for r in results {
         pieces.push(Piece::Csv(r));
         if plots {
             pieces.push(Piece::Trajectory(r));
+            if !filters.is_empty() {
+                pieces.push(Piece::Anis { r, vars: &filters });
+            }
             for (family, vars) in [("conventional", &conventional), ("proposed", &proposed)] {
                 if !vars.is_empty() {
                     pieces.push(Piece::Anees { r, family, vars });
