@@ -96,3 +96,32 @@ fn written_outputs_are_the_same_with_any_thread_count() {
         assert!(a.1 == b.1, "{} differs between 1 and 3 threads", a.0);
     }
 }
+
+/// `run.trajectory_streams`: with `common` two identical trajectories give identical results
+/// (they see the same draws); with `independent` the second draws its own, while the first keeps
+/// the master seed's.
+#[test]
+fn independent_trajectory_streams_draw_their_own_numbers() {
+    use kestrel::vertical::scenario::TrajectoryStreams;
+    let mut sc = Scenario::paper();
+    sc.run.duration = 60.0;
+    sc.run.windows = vec![[0.0, 60.0]];
+    // The same trajectory twice, under two names.
+    sc.trajectory.truncate(1);
+    let mut twin = sc.trajectory[0].clone();
+    twin.name = Some("twin".into());
+    sc.trajectory.push(twin);
+    let stats = |streams| {
+        let mut s = sc.clone();
+        s.run.trajectory_streams = streams;
+        let r = simulate(&super::with_runs(&s, 5), 1, |_, _, _| {}).unwrap();
+        r.iter()
+            .map(|t| format!("{:?}", t.summary.window_stats))
+            .collect::<Vec<_>>()
+    };
+    let common = stats(TrajectoryStreams::Common);
+    let independent = stats(TrajectoryStreams::Independent);
+    assert_eq!(common[0], common[1]);
+    assert_eq!(common[0], independent[0]);
+    assert_ne!(independent[0], independent[1]);
+}

@@ -140,7 +140,7 @@ pub fn simulate(
 ) -> Result<Vec<TrajectoryResult>, ReproduceError> {
     check_footprint(resolved, threads)?;
     let sc = &resolved.scenario;
-    let settings = Settings {
+    let mut settings = Settings {
         runs: sc.run.runs,
         seed: sc.run.seed,
         threads,
@@ -148,6 +148,7 @@ pub fn simulate(
     };
     let mut out = Vec::new();
     for i in 0..resolved.trajectories.len() {
+        settings.seed = sc.run.trajectory_streams.seed(sc.run.seed, i);
         let x = VerticalExperiment::new(resolved, i)?;
         let name = x.trajectory.name.clone();
         let summary =

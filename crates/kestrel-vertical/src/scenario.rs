@@ -66,6 +66,34 @@ pub struct RunSpec {
     pub form: String,
     /// How the loop uses the slow baro (`error`: hold the error; `measurement`: naive).
     pub baro_hold: BaroHold,
+    /// Whether the trajectories share their random numbers (`common`) or each draws its own
+    /// (`independent`). The variants of one trajectory always share theirs (paired
+    /// comparisons).
+    pub trajectory_streams: TrajectoryStreams,
+}
+
+/// How the trajectories of a study draw their random numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrajectoryStreams {
+    /// Every trajectory sees the same draws (seeded by master seed, run and noise source): the
+    /// trajectories are then not independent samples.
+    Common,
+    /// Trajectory `i > 0` seeds its streams from `mix(master ^ mix(i))`
+    /// ([`kestrel_sim::seed::mix`]); the first keeps the master seed.
+    Independent,
+}
+
+impl TrajectoryStreams {
+    /// The master seed of trajectory `index`.
+    pub fn seed(self, master: u64, index: usize) -> u64 {
+        match self {
+            TrajectoryStreams::Independent if index > 0 => {
+                kestrel_sim::seed::mix(master ^ kestrel_sim::seed::mix(index as u64))
+            }
+            _ => master,
+        }
+    }
 }
 
 impl Default for RunSpec {
@@ -78,6 +106,7 @@ impl Default for RunSpec {
             variants: Variant::ALL.iter().map(|v| v.id().to_string()).collect(),
             form: "joseph".into(),
             baro_hold: BaroHold::Error,
+            trajectory_streams: TrajectoryStreams::Common,
         }
     }
 }
