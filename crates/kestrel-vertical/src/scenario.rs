@@ -106,7 +106,7 @@ impl Default for RunSpec {
             variants: Variant::ALL.iter().map(|v| v.id().to_string()).collect(),
             form: "joseph".into(),
             baro_hold: BaroHold::Error,
-            trajectory_streams: TrajectoryStreams::Common,
+            trajectory_streams: TrajectoryStreams::Independent,
         }
     }
 }
