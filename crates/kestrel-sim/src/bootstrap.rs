@@ -67,11 +67,11 @@ pub(crate) fn intervals(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut rms_reps = vec![0.0; width * REPLICATES];
     let mut diff_reps = vec![0.0; pairs.len() * REPLICATES];
-    let mut sums = vec![0.0; width];
+    let (mut sums, mut diffs) = (vec![0.0; width], vec![0.0; pairs.len()]);
     let r = runs as f64;
     for b in 0..REPLICATES {
         sums.iter_mut().for_each(|s| *s = 0.0);
-        let mut diffs = vec![0.0; pairs.len()];
+        diffs.iter_mut().for_each(|d| *d = 0.0);
         for _ in 0..runs {
             let row = &values[rng.random_range(0..runs) * width..][..width];
             for (s, v) in sums.iter_mut().zip(row) {

@@ -38,6 +38,27 @@ const HEIGHT: u32 = 620;
 /// The legend's panel, right of the plotting area (the legend never covers data).
 const LEGEND_WIDTH: u32 = 290;
 
+/// Draws one figure twice, as `dir/stem.png` and `dir/stem.svg`: `$draw` is run with `$root`
+/// bound to each backend's drawing area (two backend types, hence a macro, not a closure).
+macro_rules! png_and_svg {
+    ($dir:expr, $stem:expr, $size:expr, |$root:ident| $draw:expr) => {{
+        register_font();
+        let png = $dir.join(format!("{}.png", $stem));
+        {
+            let $root = BitMapBackend::new(&png, $size).into_drawing_area();
+            $draw
+        }
+        .map_err(err(&png))?;
+        let svg = $dir.join(format!("{}.svg", $stem));
+        {
+            let $root = SVGBackend::new(&svg, $size).into_drawing_area();
+            $draw
+        }
+        .map_err(err(&svg))?;
+        Ok(())
+    }};
+}
+
 fn err(path: &Path) -> impl Fn(String) -> OutputError + '_ {
     move |message| OutputError::Plot {
         path: path.to_path_buf(),
@@ -455,32 +476,9 @@ fn both(
     context: Option<&Context>,
     band: Option<&Band>,
 ) -> Result<(), OutputError> {
-    register_font();
-    let png = dir.join(format!("{stem}.png"));
-    draw(
-        BitMapBackend::new(&png, (WIDTH, HEIGHT)).into_drawing_area(),
-        title,
-        x_desc,
-        y_desc,
-        lines,
-        log,
-        context,
-        band,
-    )
-    .map_err(err(&png))?;
-    let svg = dir.join(format!("{stem}.svg"));
-    draw(
-        SVGBackend::new(&svg, (WIDTH, HEIGHT)).into_drawing_area(),
-        title,
-        x_desc,
-        y_desc,
-        lines,
-        log,
-        context,
-        band,
-    )
-    .map_err(err(&svg))?;
-    Ok(())
+    png_and_svg!(dir, stem, (WIDTH, HEIGHT), |root| draw(
+        root, title, x_desc, y_desc, lines, log, context, band
+    ))
 }
 
 /// Height against time.
@@ -825,24 +823,10 @@ pub fn forest(
     x_desc: &str,
     rows: &[ForestRow],
 ) -> Result<(), OutputError> {
-    register_font();
     let height = (120 + 30 * rows.len() as u32).max(260);
-    let png = dir.join(format!("{stem}.png"));
-    draw_forest(
-        BitMapBackend::new(&png, (WIDTH, height)).into_drawing_area(),
-        title,
-        x_desc,
-        rows,
-    )
-    .map_err(err(&png))?;
-    let svg = dir.join(format!("{stem}.svg"));
-    draw_forest(
-        SVGBackend::new(&svg, (WIDTH, height)).into_drawing_area(),
-        title,
-        x_desc,
-        rows,
-    )
-    .map_err(err(&svg))
+    png_and_svg!(dir, stem, (WIDTH, height), |root| draw_forest(
+        root, title, x_desc, rows
+    ))
 }
 
 fn draw_forest<DB: DrawingBackend>(
