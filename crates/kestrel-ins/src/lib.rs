@@ -6,6 +6,9 @@
 //! - [`constants`]: `g0`, Earth radius, Schuler frequency, the gravity model;
 //! - [`gains`]: damping-loop gain design (direct, time constant with a triple root, poles);
 //! - [`channel`]: the free-inertial channel and the damping loop as nonlinear simulations;
+//! - [`aiding`]: aiding sensors as plug-ins (the [`aiding::AidingSensor`] trait, a shared
+//!   error model, its error-state block, measurement row and simulator; baro, GPS, radar
+//!   altimeter, vertical-velocity sensor);
 //! - [`sensors`]: barometer (eq. 2), GPS, accelerometer error models and simulators;
 //! - [`trajectory`]: declarative constant-acceleration segments and the paper's presets;
 //! - [`conventional`]: the 4-state filter of eq. 3–5 with its baro and GPS measurements;
@@ -14,6 +17,7 @@
 //! Everything here is a *model*: it knows nothing of the numerical form that will carry its
 //! covariance (that is `kestrel-filter`), nor of Monte Carlo (that is `kestrel-sim`).
 
+pub mod aiding;
 pub mod channel;
 pub mod constants;
 pub mod conventional;

@@ -75,16 +75,9 @@ impl ProposedModel {
     ///
     /// As [`VanLoan`]'s discretisation of the model at `h = 0` and `h = 1`.
     pub fn affine_step<T: Scalar>(&self, dt: T) -> Result<AffineStep<T, 5>, CoreError> {
-        let d0 = VanLoan.discretise_model(self, &T::zero(), dt)?;
-        let d1 = VanLoan.discretise_model(self, &T::one(), dt)?;
-        let phi1 = d1.step.phi() - d0.step.phi();
-        if !phi1.iter().all(|v| v.is_finite()) {
-            return Err(CoreError::NonFinite { what: "Phi" });
-        }
-        Ok(AffineStep {
-            base: d0.step,
-            phi1,
-        })
+        let f0 = ContinuousModel::<T, 5, 3>::f(self, &T::zero());
+        let f1 = ContinuousModel::<T, 5, 3>::f(self, &T::one()) - f0;
+        AffineStep::discretise(&f0, &f1, &self.g(&T::zero()), &self.qc(&T::zero()), dt)
     }
 }
 
@@ -97,6 +90,58 @@ pub struct AffineStep<T: Scalar, const N: usize> {
 }
 
 impl<T: Scalar, const N: usize> AffineStep<T, N> {
+    /// The steps of `F(h) = F0 + h F1` with noise `G w`, `E[w w] = Q_c`, by Van Loan at
+    /// `h = 0` and `h = 1`. Exact when `F1 F0 = 0`, `F1 F1 = 0` and `F1 G = 0` (the module
+    /// documentation's argument: `F1 = c e_sᵀ` with a random constant `s` that nothing
+    /// drives), which is checked.
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::InvalidParameter`] naming `F1` if a product is not zero; as [`VanLoan`]'s
+    /// discretisation otherwise.
+    pub fn discretise<const W: usize>(
+        f0: &SMatrix<T, N, N>,
+        f1: &SMatrix<T, N, N>,
+        g: &SMatrix<T, N, W>,
+        qc: &SpectralDensity<T, W>,
+        dt: T,
+    ) -> Result<Self, CoreError> {
+        let zero = |m: SMatrix<T, N, N>| m.iter().all(|v| *v == T::zero());
+        if !(zero(f1 * f0) && zero(f1 * f1) && (f1 * g).iter().all(|v| *v == T::zero())) {
+            return Err(CoreError::InvalidParameter {
+                name: "F1",
+                reason: "Φ(h) = Φ0 + h Φ1 is exact only if F1 F0 = F1 F1 = 0 and F1 G = 0",
+            });
+        }
+        let d0 = VanLoan.discretise(f0, g, qc, dt)?;
+        let d1 = VanLoan.discretise(&(f0 + f1), g, qc, dt)?;
+        let phi1 = d1.step.phi() - d0.step.phi();
+        if !phi1.iter().all(|v| v.is_finite()) {
+            return Err(CoreError::NonFinite { what: "Phi" });
+        }
+        Ok(AffineStep {
+            base: d0.step,
+            phi1,
+        })
+    }
+
+    /// From a step at `h = 0` and `Φ1`.
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::NonFinite`] naming `Phi` for a non-finite `Φ1`.
+    pub fn from_parts(base: DiscreteStep<T, N>, phi1: SMatrix<T, N, N>) -> Result<Self, CoreError> {
+        if !phi1.iter().all(|v| v.is_finite()) {
+            return Err(CoreError::NonFinite { what: "Phi" });
+        }
+        Ok(Self { base, phi1 })
+    }
+
+    /// The step at `h = 0`.
+    pub fn base(&self) -> &DiscreteStep<T, N> {
+        &self.base
+    }
+
     /// `Φ0 = Φ(0)`.
     pub fn phi0(&self) -> &SMatrix<T, N, N> {
         self.base.phi()

@@ -6,24 +6,27 @@
 //! errors of its navigation output, the filter's predicted variances of them, and the NEES of
 //! the filter's full error state against the simulation's truth.
 //!
-//! Order of operations at a baro epoch `t_j` (after integrating the INS/loop to `t_j`):
-//! filter predict (`Φ` at the loop height of `t_{j-1}` for the proposed filter); for the
-//! conventional filter the baro update, then the GPS update at GPS epochs, then the INS
-//! reset (feedback); for the proposed filter the GPS update, the loop and baro-correction
-//! reset (feedback), then the baro sample into the loop; then recording.
+//! Every filtered variant flies the same loop over its navigator and its assembled model (the
+//! order of operations is in [`crate::mechanization`]): for the paper's conventional filter,
+//! predict, the baro update, the GPS update at GPS epochs, the INS reset (feedback); for the
+//! proposed filter, predict (`Φ` at the loop height of `t_{j-1}`), the GPS update, the loop and
+//! baro-correction reset (feedback), then the baro sample into the loop; then recording.
 
-use kestrel_core::noise::{ScalarProcess, white};
-use kestrel_filter::{AnyFilter, FilterError, KalmanFilter, UpdateMode};
+use kestrel_core::MeasurementModel;
+use kestrel_core::noise::white;
+use kestrel_filter::{AnyFilter, FilterError, KalmanFilter, UpdateMode, UpdateOutcome};
+use kestrel_ins::aiding::{self, Kinematics, Track};
 use kestrel_ins::channel::{DampingLoop, VerticalChannel};
 use kestrel_ins::constants::gravity;
-use kestrel_ins::conventional::{BaroMeasurement, GpsMeasurement};
-use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
+use kestrel_ins::sensors::Accelerometer;
 use kestrel_ins::trajectory::{Trajectory, TruthSamples};
 use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank};
-use nalgebra::{SMatrix, SVector, Vector1};
+use nalgebra::{Matrix1, SMatrix, SVector, Vector1};
 
+use crate::mechanization::{BlockAt, FreeInertial, LoopNavigator, Navigator, with_states};
 use crate::scenario::{Initial, Resolved};
-use crate::variant::Variant;
+use crate::sensors::GPS;
+use crate::variant::{Compensation, Mechanization, ResolvedVariant};
 
 /// Noise-source stream identifiers (see [`kestrel_sim::seed`]).
 pub mod stream {
@@ -35,66 +38,84 @@ pub mod stream {
     pub const GPS: u64 = 3;
     /// Accelerometer noise and bias.
     pub const ACCEL: u64 = 4;
+
+    /// The stream of sensor `index` of [`crate::scenario::Resolved::sensors`] (its bias
+    /// driving noise and reading noise): `baro` is [`BARO`], `gps` [`GPS`], and the declared
+    /// sensors take 5, 6, … in order. Their initial bias and scale factor come from
+    /// [`INITIAL`], after the INS/loop initial errors, in the sensors' order.
+    pub const fn sensor(index: usize) -> u64 {
+        match index {
+            0 => BARO,
+            1 => GPS,
+            k => k as u64 + 3,
+        }
+    }
 }
 
-/// Per-run statistics of every filtered variant, computed from its GPS innovations
-/// (the measurement every filter shares): mean NIS (1 for a consistent filter), the Ljung-Box
-/// whiteness test over 10 lags at 5% (1 if the run's innovations are rejected as non-white,
-/// so its mean is the rejection rate, 5% for a white sequence), and the normalised lag-1
-/// autocorrelation. See `kestrel_analysis::consistency`.
-pub const RUN_STATS: [&str; 3] = [
-    "gps_nis_mean",
-    "gps_ljung_box_reject",
-    "gps_lag1_autocorrelation",
+/// The per-run statistics recorded for each measured sensor `s`, named `<s>_<statistic>`,
+/// computed from the variant's innovations of that sensor: mean NIS (1 for a consistent
+/// filter), the Ljung-Box whiteness test over 10 lags at 5% (1 if the run's innovations are
+/// rejected as non-white, so its mean is the rejection rate, 5% for a white sequence), the
+/// normalised lag-1 autocorrelation (see `kestrel_analysis::consistency`), and the number of
+/// readings the variant's gate rejected (gated variants only).
+pub const SENSOR_STATS: [&str; 4] = [
+    "nis_mean",
+    "ljung_box_reject",
+    "lag1_autocorrelation",
+    "rejected",
 ];
 
-/// The GPS innovations of one run: normalised residuals and NIS, for [`innovation_stats`].
+/// The innovations of one sensor in one run: normalised residuals, NIS and rejections.
 #[derive(Debug, Default)]
-struct GpsInnovations {
+struct Innovations {
     residuals: Vec<f64>,
     nis: Vec<f64>,
+    rejected: usize,
 }
 
-impl GpsInnovations {
-    /// Applies the GPS measurement `m = h_nav - h_GPS` to `kf`, keeps its innovation and
-    /// returns its NIS.
-    fn update<const N: usize>(
-        &mut self,
-        kf: &mut AnyFilter<f64, N>,
-        gps: &GpsMeasurement,
-        h_nav: f64,
-        h_gps: f64,
-    ) -> Result<f64, FilterError> {
-        let o = kf.update(gps, &(), &Vector1::new(h_nav - h_gps), None)?;
-        let inn = o.innovation();
-        self.residuals.push(inn.residual[0] / inn.s[(0, 0)].sqrt());
-        self.nis.push(inn.nis);
-        Ok(inn.nis)
-    }
-}
-
-/// Records the per-run innovation statistics of variant `v`.
-fn innovation_stats(v: usize, residuals: &[f64], nis: &[f64], out: &mut RunRecord) {
-    use kestrel_analysis::consistency::{autocorrelation_test, ljung_box};
-    if nis.is_empty() {
-        return;
-    }
-    out.set_run_stat(v, 0, nis.iter().sum::<f64>() / nis.len() as f64);
-    if let Ok(t) = ljung_box(residuals, 10, 0.05) {
-        out.set_run_stat(v, 1, if t.pass { 0.0 } else { 1.0 });
-    }
-    if let Ok(t) = autocorrelation_test(residuals, 1, 0.05) {
-        out.set_run_stat(v, 2, t.statistic);
+impl Innovations {
+    /// Records the statistics of [`SENSOR_STATS`] from `first`, the index of this sensor's
+    /// first statistic.
+    fn record(&self, v: usize, first: usize, gated: bool, out: &mut RunRecord) {
+        use kestrel_analysis::consistency::{autocorrelation_test, ljung_box};
+        if gated {
+            out.set_run_stat(v, first + 3, self.rejected as f64);
+        }
+        if self.nis.is_empty() {
+            return;
+        }
+        out.set_run_stat(
+            v,
+            first,
+            self.nis.iter().sum::<f64>() / self.nis.len() as f64,
+        );
+        if let Ok(t) = ljung_box(&self.residuals, 10, 0.05) {
+            out.set_run_stat(v, first + 1, if t.pass { 0.0 } else { 1.0 });
+        }
+        if let Ok(t) = autocorrelation_test(&self.residuals, 1, 0.05) {
+            out.set_run_stat(v, first + 2, t.statistic);
+        }
     }
 }
 
-/// The scenario fields that feed the conventional filter's model.
-pub const CONVENTIONAL_FIELDS: &str = "baro.noise_sigma, baro.bias_tau, baro.bias_driving_sigma, baro.bias_initial_sigma, \
-     baro.scale_sigma, gps.noise_sigma, accel.noise_sigma, initial.*, rates.baro_hz";
-/// The scenario fields that feed the proposed filter's model.
-pub const PROPOSED_FIELDS: &str = "loop.time_constant or loop.gains, baro.noise_sigma, \
-     baro.bias_tau, baro.bias_driving_sigma, baro.bias_initial_sigma, baro.scale_sigma, \
-     gps.noise_sigma, accel.noise_sigma, accel.bias_sigma, initial.*, rates.baro_hz";
+/// A scalar measurement `m = H x + v`, `E[v²] = r`, built per update from a sensor's row.
+#[derive(Debug, Clone, Copy)]
+struct ScalarMeasurement<const N: usize> {
+    h: SMatrix<f64, 1, N>,
+    r: f64,
+}
+
+impl<const N: usize> MeasurementModel<f64, N, 1> for ScalarMeasurement<N> {
+    type Op = ();
+    #[inline]
+    fn h(&self, _: &()) -> SMatrix<f64, 1, N> {
+        self.h
+    }
+    #[inline]
+    fn r(&self, _: &()) -> SMatrix<f64, 1, 1> {
+        Matrix1::new(self.r)
+    }
+}
 
 /// Errors of a run. Each names what failed and the scenario fields that feed it.
 #[derive(Debug, thiserror::Error)]
@@ -104,23 +125,23 @@ pub enum RunError {
     #[error("{variant}: filter failed at t = {time} s: {source} (fed by {fields})")]
     Filter {
         /// Variant id.
-        variant: &'static str,
+        variant: Box<str>,
         /// Time, s.
         time: f64,
         /// The filter error.
         source: FilterError,
         /// The scenario fields that feed the filter.
-        fields: &'static str,
+        fields: Box<str>,
     },
     /// A filter could not be built from its prior.
     #[error("{variant}: prior covariance refused: {source} (fed by {fields})")]
     Prior {
-        /// Variant id (`conventional` or `proposed` for the model family).
-        variant: &'static str,
+        /// Variant id.
+        variant: Box<str>,
         /// The filter error.
         source: FilterError,
         /// The scenario fields that feed the prior.
-        fields: &'static str,
+        fields: Box<str>,
     },
     /// The truth of a trajectory could not be sampled.
     #[error("trajectory {trajectory}: {source}")]
@@ -145,12 +166,15 @@ pub enum RunError {
 
 impl RunError {
     /// Wraps a filter error of `variant` at time `time`.
-    fn at(variant: Variant, time: f64) -> impl FnOnce(FilterError) -> RunError {
+    pub(crate) fn at(
+        variant: &ResolvedVariant,
+        time: f64,
+    ) -> impl FnOnce(FilterError) -> RunError + '_ {
         move |source| RunError::Filter {
-            variant: variant.id(),
+            variant: variant.id().into(),
             time,
             source,
-            fields: variant.fields(),
+            fields: variant.fields.as_str().into(),
         }
     }
 }
@@ -160,14 +184,9 @@ impl RunError {
 pub struct SensorData {
     /// Measured specific force per INS step.
     pub f: Vec<f64>,
-    /// Baro measurements at baro epochs `0..=J`.
-    pub baro: Vec<f64>,
-    /// True baro bias at baro epochs.
-    pub bias: Vec<f64>,
-    /// True baro scale factor.
-    pub scale: f64,
-    /// GPS measurements at GPS epochs.
-    pub gps: Vec<f64>,
+    /// Each sensor's run (readings and true error states at the baro epochs `0..=J`), in the
+    /// order of [`Resolved::sensors`].
+    pub tracks: Vec<Track>,
     /// Accelerometer bias.
     pub accel_bias: f64,
     /// Initial errors `(δh, δV, δa)`.
@@ -267,18 +286,10 @@ impl VerticalExperiment {
         let sc = &r.scenario;
         // The noiseless check flies the same code with every sigma zero (the streams are
         // drawn all the same, so they stay aligned).
-        let (baro_m, gps_m, accel_m, init) = if self.noisy {
-            (sc.baro, sc.gps, sc.accel, sc.initial)
+        let (accel_m, init) = if self.noisy {
+            (sc.accel, sc.initial)
         } else {
             (
-                Barometer {
-                    noise_sigma: 0.0,
-                    bias_driving_sigma: 0.0,
-                    bias_initial_sigma: 0.0,
-                    scale_sigma: 0.0,
-                    ..sc.baro
-                },
-                Gps { noise_sigma: 0.0 },
                 Accelerometer {
                     noise_sigma: 0.0,
                     bias_sigma: 0.0,
@@ -290,13 +301,36 @@ impl VerticalExperiment {
                 },
             )
         };
-        let mut rng = seeds.rng(stream::INITIAL);
+        let mut init_rng = seeds.rng(stream::INITIAL);
         let initial = [
-            white(init.height_sigma, &mut rng),
-            white(init.velocity_sigma, &mut rng),
-            white(init.compensator_sigma, &mut rng),
+            white(init.height_sigma, &mut init_rng),
+            white(init.velocity_sigma, &mut init_rng),
+            white(init.compensator_sigma, &mut init_rng),
         ];
-        let mut baro_state = baro_m.draw(&mut rng);
+        let bdt = r.baro_dt();
+        let ipb = r.ins_per_baro;
+        let truth = |j: usize| Kinematics {
+            t: j as f64 * bdt,
+            h: self.truth.h[j * ipb],
+            v: self.truth.v[j * ipb],
+        };
+        let mut tracks = Vec::with_capacity(r.sensors.len());
+        for (k, s) in r.sensors.iter().enumerate() {
+            let mut rng = seeds.rng(stream::sensor(k));
+            let track = if self.noisy {
+                aiding::simulate(&**s, bdt, r.baro_epochs, truth, &mut init_rng, &mut rng)
+            } else {
+                aiding::simulate(
+                    &*s.noiseless(),
+                    bdt,
+                    r.baro_epochs,
+                    truth,
+                    &mut init_rng,
+                    &mut rng,
+                )
+            };
+            tracks.push(track?);
+        }
 
         let mut rng = seeds.rng(stream::ACCEL);
         let accel_bias = white(accel_m.bias_sigma, &mut rng);
@@ -306,200 +340,225 @@ impl VerticalExperiment {
                 self.truth.a[i] + gravity(self.truth.h[i]) + accel_bias + white(s_acc, &mut rng)
             })
             .collect();
-
-        let process = baro_m.bias_process()?;
-        let mut rng = seeds.rng(stream::BARO);
-        let mut baro = Vec::with_capacity(r.baro_epochs + 1);
-        let mut bias = Vec::with_capacity(r.baro_epochs + 1);
-        for j in 0..=r.baro_epochs {
-            if j > 0 {
-                Barometer::propagate(&process, &mut baro_state, r.baro_dt(), &mut rng);
-            }
-            bias.push(baro_state.bias);
-            baro.push(baro_m.measure(&baro_state, self.truth.h[j * r.ins_per_baro], &mut rng));
-        }
-        let mut rng = seeds.rng(stream::GPS);
-        let gps = r
-            .gps_epochs()
-            .map(|j| gps_m.measure(self.truth.h[j * r.ins_per_baro], &mut rng))
-            .collect();
         Ok(SensorData {
             f,
-            baro,
-            bias,
-            scale: baro_state.scale,
-            gps,
+            tracks,
             accel_bias,
             initial,
         })
     }
 
-    fn filter<const N: usize>(
+    /// The per-run statistics' names ([`SENSOR_STATS`] for every sensor a variant measures,
+    /// in the sensors' order) and, per sensor, the index of its first statistic.
+    pub fn run_stats(&self) -> (Vec<String>, Vec<Option<usize>>) {
+        let r = &self.resolved;
+        let (mut names, mut first) = (Vec::new(), Vec::new());
+        for (k, s) in r.sensors.iter().enumerate() {
+            if r.variants.iter().any(|v| v.measures(k)) {
+                first.push(Some(names.len()));
+                names.extend(SENSOR_STATS.iter().map(|st| format!("{}_{st}", s.name())));
+            } else {
+                first.push(None);
+            }
+        }
+        (names, first)
+    }
+
+    /// Flies variant `v` (index `vi` in the layout) with a filter of the compiled size `N`.
+    fn fly<const N: usize, Nav: Navigator>(
         &self,
-        variant: Variant,
-        p0: SMatrix<f64, N, N>,
-    ) -> Result<AnyFilter<f64, N>, RunError> {
-        AnyFilter::new(
-            self.resolved.form,
-            SVector::zeros(),
-            p0,
+        vi: usize,
+        v: &ResolvedVariant,
+        mut nav: Nav,
+        s: &SensorData,
+        stats: &[Option<usize>],
+        out: &mut RunRecord,
+    ) -> Result<(), RunError> {
+        let r = &self.resolved;
+        let Some(model) = v.model.as_ref() else {
+            return Ok(());
+        };
+        let (dt, bdt) = (r.ins_dt(), r.baro_dt());
+        let steps = model
+            .steps::<N>()
+            .map_err(|e| RunError::at(v, 0.0)(e.into()))?;
+        let affine = model.is_affine();
+        let mut kf = AnyFilter::new(
+            r.form,
+            SVector::<f64, N>::zeros(),
+            model.prior::<N>(),
             UpdateMode::Sequential,
         )
         .map_err(|source| RunError::Prior {
-            variant: variant.id(),
+            variant: v.id().into(),
             source,
-            fields: variant.fields(),
-        })
-    }
-
-    fn run_conventional(
-        &self,
-        v: usize,
-        variant: Variant,
-        s: &SensorData,
-        out: &mut RunRecord,
-    ) -> Result<(), RunError> {
-        let r = &self.resolved;
-        let sc = &r.scenario;
-        let feedback = variant == Variant::ConventionalFeedback;
-        let (dt, bdt) = (r.ins_dt(), r.baro_dt());
-        let mut ins = VerticalChannel {
-            h: self.truth.h[0] + s.initial[0],
-            v: self.truth.v[0] + s.initial[1],
-        };
-        let mut kf = self.filter(variant, self.p0_conv)?;
-        let baro_m = BaroMeasurement::new(&sc.baro);
-        let gps_m = GpsMeasurement::new(&sc.gps);
-        let mut gps_inn = GpsInnovations::default();
+            fields: v.fields.as_str().into(),
+        })?;
+        let feedback = v.spec.compensation == Compensation::Feedback;
+        let mut inn: Vec<Innovations> = (0..model.measured.len())
+            .map(|_| Innovations::default())
+            .collect();
+        let mut truth_x = SVector::<f64, N>::zeros();
         for j in 0..=r.baro_epochs {
             let t = j as f64 * bdt;
             if j > 0 {
-                for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
-                    ins.step(s.f[i], 0.0, 0.0, dt);
+                let h_op = nav.operating_point(kf.state()[0]);
+                nav.integrate(&s.f[(j - 1) * r.ins_per_baro..j * r.ins_per_baro], dt);
+                if affine {
+                    // Borrowed inside the Result, not moved out of it (a large copy per
+                    // predict otherwise).
+                    match &steps.at(h_op) {
+                        Ok(step) => kf.predict(step).map_err(RunError::at(v, t))?,
+                        Err(e) => return Err(RunError::at(v, t)(e.clone().into())),
+                    }
+                } else {
+                    kf.predict(steps.base()).map_err(RunError::at(v, t))?;
                 }
-                kf.predict(&self.resolved.conventional_step)
-                    .map_err(RunError::at(variant, t))?;
             }
-            kf.update(&baro_m, &ins.h, &Vector1::new(ins.h - s.baro[j]), None)
-                .map_err(RunError::at(variant, t))?;
-            if let Some(g) = r.gps_fix(j) {
-                let nis = gps_inn
-                    .update(&mut kf, &gps_m, ins.h, s.gps[g])
-                    .map_err(RunError::at(variant, t))?;
-                out.set_nis(v, j, nis);
+            let mut applied = false;
+            for (m, b) in model.measured.iter().enumerate() {
+                let Some(y) = s.tracks[b.sensor].readings[j] else {
+                    continue;
+                };
+                let sensor = &*r.sensors[b.sensor];
+                let at = nav.kinematics(t);
+                let row = aiding::row(sensor, &at);
+                let mut h = SMatrix::<f64, 1, N>::zeros();
+                h[0] = row.core[0];
+                h[1] = row.core[1];
+                for k in 0..b.len {
+                    h[b.offset + k] = row.own[k];
+                }
+                let z = aiding::measurement(sensor, &at, y);
+                let o = kf
+                    .update(
+                        &ScalarMeasurement { h, r: row.r },
+                        &(),
+                        &Vector1::new(z),
+                        v.gate,
+                    )
+                    .map_err(RunError::at(v, t))?;
+                let i = o.innovation();
+                match o {
+                    UpdateOutcome::Accepted(_) => {
+                        applied = true;
+                        inn[m].residuals.push(i.residual[0] / i.s[(0, 0)].sqrt());
+                        inn[m].nis.push(i.nis);
+                    }
+                    UpdateOutcome::Rejected(_) => inn[m].rejected += 1,
+                }
+                if b.sensor == GPS {
+                    out.set_nis(vi, j, i.nis);
+                }
             }
-            if feedback {
-                let c = kf.reset(&[0, 1]).map_err(RunError::at(variant, t))?;
-                ins.h -= c[0];
-                ins.v -= c[1];
+            if feedback && applied {
+                let c = kf.reset(nav.resets()).map_err(RunError::at(v, t))?;
+                nav.feedback(c.as_slice());
             }
-            let x = *kf.state();
+            nav.end_epoch(j);
+            let x = kf.state();
             let p = kf.covariance();
             let k = j * r.ins_per_baro;
-            let (h_out, v_out) = (ins.h - x[0], ins.v - x[1]);
-            out.set(v, 0, j, h_out - self.truth.h[k], p[(0, 0)]);
-            out.set(v, 1, j, v_out - self.truth.v[k], p[(1, 1)]);
-            let truth = SVector::<f64, 4>::new(
-                ins.h - self.truth.h[k],
-                ins.v - self.truth.v[k],
-                s.bias[j],
-                s.scale,
-            );
-            out.set_nees(v, j, kf.nees(&(truth - x)).unwrap_or(f64::NAN));
+            let truth = Kinematics {
+                t,
+                h: self.truth.h[k],
+                v: self.truth.v[k],
+            };
+            let at = nav.kinematics(t);
+            out.set(vi, 0, j, at.h - x[0] - truth.h, p[(0, 0)]);
+            out.set(vi, 1, j, at.v - x[1] - truth.v, p[(1, 1)]);
+            nav.true_errors(j, &truth, truth_x.as_mut_slice());
+            for b in &model.measured {
+                let st = s.tracks[b.sensor].states_at(j);
+                truth_x.as_mut_slice()[b.offset..b.offset + b.len].copy_from_slice(st);
+            }
+            out.set_nees(vi, j, kf.nees(&(truth_x - x)).unwrap_or(f64::NAN));
         }
-        innovation_stats(v, &gps_inn.residuals, &gps_inn.nis, out);
+        for (m, b) in model.measured.iter().enumerate() {
+            if let Some(first) = stats[b.sensor] {
+                inn[m].record(vi, first, v.gate.is_some(), out);
+            }
+        }
         Ok(())
     }
 
-    fn run_loop(
+    /// The loop alone (no filter): its errors, no variance.
+    fn fly_loop(&self, vi: usize, mut nav: LoopNavigator<'_>, s: &SensorData, out: &mut RunRecord) {
+        let r = &self.resolved;
+        let (dt, bdt) = (r.ins_dt(), r.baro_dt());
+        for j in 0..=r.baro_epochs {
+            if j > 0 {
+                nav.integrate(&s.f[(j - 1) * r.ins_per_baro..j * r.ins_per_baro], dt);
+            }
+            nav.end_epoch(j);
+            let k = j * r.ins_per_baro;
+            let at = nav.kinematics(j as f64 * bdt);
+            out.set(vi, 0, j, at.h - self.truth.h[k], f64::NAN);
+            out.set(vi, 1, j, at.v - self.truth.v[k], f64::NAN);
+        }
+    }
+
+    /// Runs variant `v` (index `vi`) on the run's sensor data.
+    fn run_variant(
         &self,
-        v: usize,
-        variant: Variant,
+        vi: usize,
+        v: &ResolvedVariant,
         s: &SensorData,
+        stats: &[Option<usize>],
         out: &mut RunRecord,
     ) -> Result<(), RunError> {
         let r = &self.resolved;
-        let sc = &r.scenario;
-        let (dt, bdt) = (r.ins_dt(), r.baro_dt());
-        let mut lp = DampingLoop::new(
-            r.gains,
+        let (h0, v0) = (
             self.truth.h[0] + s.initial[0],
             self.truth.v[0] + s.initial[1],
-            // A second-order loop (K3 = 0) has no compensator: a stays 0, and the filter's δa
-            // is then the negated accelerometer bias.
-            if r.gains.k3 == 0.0 {
-                0.0
-            } else {
-                s.accel_bias + s.initial[2]
-            },
-            sc.run.baro_hold,
         );
-        let filtered = variant != Variant::BaroLoop;
-        let feedback = variant == Variant::ProposedFeedback;
-        let mut kf = self.filter(variant, self.p0_prop)?;
-        let gps_m = GpsMeasurement::new(&sc.gps);
-        let decay = sc.baro.bias_process()?.phi(bdt);
-        let (mut b_c, mut s_c) = (0.0, 0.0);
-        let mut gps_inn = GpsInnovations::default();
-        for j in 0..=r.baro_epochs {
-            let t = j as f64 * bdt;
-            if j > 0 {
-                // The operating point of F(h): the loop height (the paper, and the issue's
-                // reading), or the estimated true height for the EKF reading.
-                let h_lin = if variant == Variant::ProposedFeedforwardEkf {
-                    lp.channel.h - kf.state()[0]
-                } else {
-                    lp.channel.h
+        match (v.spec.mechanization, v.input) {
+            (Mechanization::Conventional, _) => {
+                let nav = FreeInertial {
+                    ins: VerticalChannel { h: h0, v: v0 },
                 };
-                for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
-                    lp.step(s.f[i], dt);
-                }
-                if filtered {
-                    // Borrowed inside the Result, not moved out of it (a 400-byte copy
-                    // per predict otherwise).
-                    match &self.resolved.proposed_step.at(h_lin) {
-                        Ok(step) => kf.predict(step).map_err(RunError::at(variant, t))?,
-                        Err(e) => return Err(RunError::at(variant, t)(e.clone().into())),
-                    }
-                }
-                b_c *= decay;
+                let n = v.nees_dof();
+                with_states!(n, |N| self.fly::<N, _>(vi, v, nav, s, stats, out), Ok(()))
             }
-            if let Some(g) = r.gps_fix(j).filter(|_| filtered) {
-                let nis = gps_inn
-                    .update(&mut kf, &gps_m, lp.channel.h, s.gps[g])
-                    .map_err(RunError::at(variant, t))?;
-                out.set_nis(v, j, nis);
-                if feedback {
-                    let c = kf
-                        .reset(&[0, 1, 2, 3, 4])
-                        .map_err(RunError::at(variant, t))?;
-                    lp.correct(c[0], c[1], c[2]);
-                    b_c += c[3];
-                    s_c += c[4];
+            (Mechanization::Proposed | Mechanization::Loop, Some(input)) => {
+                let lp = DampingLoop::new(
+                    r.gains,
+                    h0,
+                    v0,
+                    // A second-order loop (K3 = 0) has no compensator: a stays 0, and the
+                    // filter's δa is then the negated accelerometer bias.
+                    if r.gains.k3 == 0.0 {
+                        0.0
+                    } else {
+                        s.accel_bias + s.initial[2]
+                    },
+                    r.scenario.run.baro_hold,
+                );
+                let block = v.model.as_ref().and_then(|m| m.input).unwrap_or(BlockAt {
+                    sensor: input,
+                    offset: 3,
+                    bias: None,
+                    scale: None,
+                    len: 0,
+                });
+                let decay = aiding::bias_decay(r.sensors[input].common(), r.baro_dt());
+                let nav = LoopNavigator::new(
+                    lp,
+                    &s.tracks[input],
+                    block,
+                    decay,
+                    s.accel_bias,
+                    v.spec.linearise,
+                );
+                if v.model.is_none() {
+                    self.fly_loop(vi, nav, s, out);
+                    return Ok(());
                 }
+                let n = v.nees_dof();
+                with_states!(n, |N| self.fly::<N, _>(vi, v, nav, s, stats, out), Ok(()))
             }
-            lp.baro(s.baro[j] - b_c - s_c * lp.channel.h);
-            let k = j * r.ins_per_baro;
-            if filtered {
-                let x = *kf.state();
-                let p = kf.covariance();
-                out.set(v, 0, j, lp.channel.h - x[0] - self.truth.h[k], p[(0, 0)]);
-                out.set(v, 1, j, lp.channel.v - x[1] - self.truth.v[k], p[(1, 1)]);
-                let truth = SVector::<f64, 5>::from_row_slice(&[
-                    lp.channel.h - self.truth.h[k],
-                    lp.channel.v - self.truth.v[k],
-                    lp.a - s.accel_bias,
-                    s.bias[j] - b_c,
-                    s.scale - s_c,
-                ]);
-                out.set_nees(v, j, kf.nees(&(truth - x)).unwrap_or(f64::NAN));
-            } else {
-                out.set(v, 0, j, lp.channel.h - self.truth.h[k], f64::NAN);
-                out.set(v, 1, j, lp.channel.v - self.truth.v[k], f64::NAN);
-            }
+            _ => Ok(()),
         }
-        innovation_stats(v, &gps_inn.residuals, &gps_inn.nis, out);
-        Ok(())
     }
 }
 
@@ -507,13 +566,9 @@ impl Experiment for VerticalExperiment {
     type Error = RunError;
 
     fn layout(&self) -> Layout {
+        let variants = &self.resolved.variants;
         Layout {
-            variants: self
-                .resolved
-                .variants
-                .iter()
-                .map(|v| v.id().to_string())
-                .collect(),
+            variants: variants.iter().map(|v| v.id().to_string()).collect(),
             channels: vec![
                 Channel {
                     name: "altitude".into(),
@@ -525,32 +580,21 @@ impl Experiment for VerticalExperiment {
                 },
             ],
             times: self.times(),
-            nees_dof: self
-                .resolved
-                .variants
+            nees_dof: variants.iter().map(|v| v.nees_dof()).collect(),
+            // Every filter measuring the GPS records the NIS of its scalar GPS updates.
+            nis_dof: variants
                 .iter()
-                .map(|v| v.nees_dof())
+                .map(|v| usize::from(v.model.is_some() && v.measures(GPS)))
                 .collect(),
-            // Every filter records the NIS of its scalar GPS updates.
-            nis_dof: self
-                .resolved
-                .variants
-                .iter()
-                .map(|v| usize::from(v.nees_dof() > 0))
-                .collect(),
-            run_stats: RUN_STATS.iter().map(|s| s.to_string()).collect(),
+            run_stats: self.run_stats().0,
         }
     }
 
     fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), RunError> {
         let s = self.sensors(seeds)?;
-        for (v, &variant) in self.resolved.variants.iter().enumerate() {
-            match variant {
-                Variant::ConventionalFeedback | Variant::ConventionalFeedforward => {
-                    self.run_conventional(v, variant, &s, out)?
-                }
-                _ => self.run_loop(v, variant, &s, out)?,
-            }
+        let (_, stats) = self.run_stats();
+        for (vi, v) in self.resolved.variants.iter().enumerate() {
+            self.run_variant(vi, v, &s, &stats, out)?;
         }
         Ok(())
     }

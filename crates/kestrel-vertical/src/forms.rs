@@ -28,6 +28,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::experiment::{RunError, SensorData, VerticalExperiment};
 use crate::scenario::Resolved;
+use crate::sensors::{BARO, GPS};
 
 /// The ids and titles of the two cases.
 pub const CASES: [(&str, &str); 2] = [
@@ -131,16 +132,18 @@ fn conventional_problem(e: &VerticalExperiment, s: &SensorData) -> Problem<4, 1>
             }
             epoch.step = Some(step);
         }
-        epoch.updates.push(Update {
-            h: MeasurementModel::<f64, 4, 1>::h(&baro_m, &ins.h),
-            r: MeasurementModel::<f64, 4, 1>::r(&baro_m, &ins.h),
-            z: SVector::<f64, 1>::new(ins.h - s.baro[j]),
-        });
-        if let Some(g) = r.gps_fix(j) {
+        if let Some(y) = s.tracks[BARO].readings[j] {
+            epoch.updates.push(Update {
+                h: MeasurementModel::<f64, 4, 1>::h(&baro_m, &ins.h),
+                r: MeasurementModel::<f64, 4, 1>::r(&baro_m, &ins.h),
+                z: SVector::<f64, 1>::new(ins.h - y),
+            });
+        }
+        if let Some(y) = s.tracks[GPS].readings[j] {
             epoch.updates.push(Update {
                 h: MeasurementModel::<f64, 4, 1>::h(&gps_m, &()),
                 r: MeasurementModel::<f64, 4, 1>::r(&gps_m, &()),
-                z: SVector::<f64, 1>::new(ins.h - s.gps[g]),
+                z: SVector::<f64, 1>::new(ins.h - y),
             });
         }
         epochs.push(epoch);
@@ -176,21 +179,23 @@ fn proposed_problem(e: &VerticalExperiment, s: &SensorData) -> Result<Problem<5,
                 .proposed_step
                 .at(h_lin)
                 .map_err(|source| RunError::Filter {
-                    variant: "proposed-feedforward",
+                    variant: "proposed-feedforward".into(),
                     time: j as f64 * r.baro_dt(),
                     source: source.into(),
-                    fields: crate::Variant::ProposedFeedforward.fields(),
+                    fields: "loop.time_constant or loop.gains, baro.*".into(),
                 })?;
             epoch.step = Some((*step.phi(), *step.qd()));
         }
-        if let Some(g) = r.gps_fix(j) {
+        if let Some(y) = s.tracks[GPS].readings[j] {
             epoch.updates.push(Update {
                 h: MeasurementModel::<f64, 5, 1>::h(&gps_m, &()),
                 r: MeasurementModel::<f64, 5, 1>::r(&gps_m, &()),
-                z: SVector::<f64, 1>::new(lp.channel.h - s.gps[g]),
+                z: SVector::<f64, 1>::new(lp.channel.h - y),
             });
         }
-        lp.baro(s.baro[j]);
+        if let Some(y) = s.tracks[BARO].readings[j] {
+            lp.baro(y);
+        }
         epochs.push(epoch);
     }
     Ok(replay(e.p0_prop, epochs))

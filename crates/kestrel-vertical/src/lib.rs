@@ -1,7 +1,9 @@
 //! # kestrel-vertical
 //!
 //! The study of Seo, Lee & Park (IFAC 2004) on kestrel: the paper's mechanizations with
-//! feedforward and feedback compensation ([`variant`]), the Monte Carlo experiment over a
+//! feedforward and feedback compensation and any declared in a scenario ([`variant`]), the
+//! navigators and the error-state models assembled from them and the aiding sensors
+//! ([`mechanization`], [`sensors`]), the Monte Carlo experiment over a
 //! trajectory ([`experiment`]), scenario files ([`scenario`]), and the reproduction with its
 //! outputs and the claim-by-claim report ([`reproduce`], [`report`]), and the observability
 //! analysis of the paper's filters ([`observability`]), and the paper's filters as forms-lab
@@ -12,12 +14,14 @@
 
 pub mod experiment;
 pub mod forms;
+pub mod mechanization;
 pub mod observability;
 pub mod report;
 pub mod reproduce;
 pub mod results;
 pub mod scenario;
+pub mod sensors;
 pub mod variant;
 
 pub use scenario::{Scenario, ScenarioError};
-pub use variant::Variant;
+pub use variant::{ResolvedVariant, Variant, VariantSpec};

@@ -14,12 +14,18 @@ use kestrel_ins::constants::EARTH_RADIUS;
 use kestrel_ins::conventional::ConventionalModel;
 use kestrel_ins::gains::{LoopGains, LoopOrder};
 use kestrel_ins::proposed::{AffineStep, ProposedModel};
+use kestrel_ins::sensors::check_sigma;
 use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
-use kestrel_ins::sensors::{check_positive_sigma, check_sigma};
 use kestrel_ins::trajectory::{Segment, Trajectory};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
-use crate::variant::Variant;
+use crate::mechanization::{Assembled, CorePrior};
+use crate::sensors::{self, FaultSpec, Kinds, OutageSpec, SensorRef};
+use crate::variant::{Mechanization, ResolvedVariant, Variant, VariantSpec};
+use kestrel_ins::aiding::baro::BaroSensor;
+use kestrel_ins::aiding::gps::GpsSensor;
+use kestrel_ins::aiding::{AidingSensor, SensorCommon};
 
 /// The default scenario, as shipped in `scenarios/paper.toml`.
 pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper.toml");
@@ -215,6 +221,18 @@ pub struct Scenario {
     pub initial: Initial,
     /// Trajectories.
     pub trajectory: Vec<TrajectorySpec>,
+    /// Aiding sensors beyond `baro` and `gps` (see [`crate::sensors`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub sensor: Vec<toml::Table>,
+    /// Declared variants (run when listed in `run.variants`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub variant: Vec<VariantSpec>,
+    /// Sensor outages.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub outage: Vec<OutageSpec>,
+    /// Injected measurement faults.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fault: Vec<FaultSpec>,
 }
 
 impl Default for Scenario {
@@ -234,19 +252,26 @@ impl Default for Scenario {
                     ..Default::default()
                 })
                 .collect(),
+            sensor: vec![],
+            variant: vec![],
+            outage: vec![],
+            fault: vec![],
         }
     }
 }
 
 /// A validated scenario, ready to run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Resolved {
     /// The scenario as given (for the record).
     pub scenario: Scenario,
     /// Loop gains.
     pub gains: LoopGains,
     /// Variants, in order.
-    pub variants: Vec<Variant>,
+    pub variants: Vec<ResolvedVariant>,
+    /// The aiding sensors: `baro` ([`crate::sensors::BARO`]), `gps` ([`crate::sensors::GPS`]),
+    /// then the `[[sensor]]` tables in order.
+    pub sensors: Vec<SensorRef>,
     /// Numerical form.
     pub form: FormKind,
     /// Trajectories.
@@ -404,6 +429,15 @@ impl Scenario {
     /// [`ScenarioError`] naming the first invalid field and why (counts, windows, rates, noise
     /// parameters, trajectories, the prior and the discretised filter steps).
     pub fn resolve(&self) -> Result<Resolved, ScenarioError> {
+        self.resolve_with(&Kinds::default())
+    }
+
+    /// [`Scenario::resolve`] with the sensor kinds `kinds` (the built-in ones and a user's).
+    ///
+    /// # Errors
+    ///
+    /// As [`Scenario::resolve`].
+    pub fn resolve_with(&self, kinds: &Kinds) -> Result<Resolved, ScenarioError> {
         let r = &self.run;
         if r.runs == 0 {
             return Err(invalid("run.runs", "must be at least 1"));
@@ -425,22 +459,6 @@ impl Scenario {
         if r.variants.is_empty() {
             return Err(invalid("run.variants", "name at least one variant"));
         }
-        let variants = r
-            .variants
-            .iter()
-            .enumerate()
-            .map(|(i, v)| {
-                Variant::from_id(v).ok_or_else(|| {
-                    invalid(
-                        format!("run.variants[{i}]"),
-                        format!(
-                            "unknown variant {v:?}; known: {}",
-                            Variant::ALL.map(|v| v.id()).join(", ")
-                        ),
-                    )
-                })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
         let form: FormKind = r
             .form
             .parse()
@@ -511,10 +529,6 @@ impl Scenario {
             ("initial.compensator_sigma", self.initial.compensator_sigma),
         ] {
             check_sigma(name, v).map_err(ins_error)?;
-        }
-        if variants.iter().any(|v| v.uses_baro_update()) {
-            check_positive_sigma("baro.noise_sigma", b.noise_sigma)
-                .map_err(|_| invalid("baro.noise_sigma", "the conventional filter's baro update needs a noise sigma > 0 whose square does not underflow"))?;
         }
         let bdt = 1.0 / rt.baro_hz;
         let conventional_step = VanLoan
@@ -622,8 +636,11 @@ impl Scenario {
         if names.windows(2).any(|w| w[0] == w[1]) {
             return Err(invalid("trajectory", "trajectory names must be unique"));
         }
+        let sensors = self.sensors(kinds, bdt, r.duration)?;
+        let variants = self.variants(&sensors, gains, bdt)?;
         Ok(Resolved {
             scenario: self.clone(),
+            sensors,
             gains,
             variants,
             form,
@@ -635,5 +652,345 @@ impl Scenario {
             conventional_step,
             proposed_step,
         })
+    }
+}
+
+/// Where a sensor is declared, for error messages: `baro`, `gps` or `sensor[i]`.
+pub fn sensor_field(index: usize) -> String {
+    match index {
+        sensors::BARO => "baro".into(),
+        sensors::GPS => "gps".into(),
+        k => format!("sensor[{}]", k - 2),
+    }
+}
+
+fn check_name(field: &str, name: &str) -> Result<(), ScenarioError> {
+    if name.is_empty()
+        || name.len() > MAX_NAME
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(invalid(
+            field,
+            format!(
+                "use 1 to {MAX_NAME} letters, digits, '-' and '_' (it names outputs), got {name:?}"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+impl Scenario {
+    /// The study's sensors: `baro`, `gps`, then the `[[sensor]]` tables, each with its
+    /// outages and faults.
+    fn sensors(
+        &self,
+        kinds: &Kinds,
+        dt: f64,
+        duration: f64,
+    ) -> Result<Vec<SensorRef>, ScenarioError> {
+        let mut names = vec!["baro".to_string(), "gps".to_string()];
+        for (i, t) in self.sensor.iter().enumerate() {
+            let field = format!("sensor[{i}].name");
+            let name = t
+                .get("name")
+                .and_then(|v| v.as_str())
+                .ok_or_else(|| invalid(&field, "required, a string"))?;
+            check_name(&field, name)?;
+            if names.iter().any(|n| n == name) {
+                return Err(invalid(
+                    &field,
+                    format!(
+                        "{name:?} is taken (`baro` and `gps` are the [baro] and [gps] tables' sensors; names are unique)"
+                    ),
+                ));
+            }
+            names.push(name.to_string());
+        }
+        let index = |field: String, name: &str| {
+            names.iter().position(|n| n == name).ok_or_else(|| {
+                invalid(
+                    field,
+                    format!("no sensor {name:?}; the sensors are {}", names.join(", ")),
+                )
+            })
+        };
+        let mut outages = vec![Vec::new(); names.len()];
+        for (i, o) in self.outage.iter().enumerate() {
+            let k = index(format!("outage[{i}].sensor"), &o.sensor)?;
+            if !(o.start.is_finite() && o.end.is_finite() && o.start < o.end) {
+                return Err(invalid(
+                    format!("outage[{i}]"),
+                    format!("need finite start < end, got [{}, {})", o.start, o.end),
+                ));
+            }
+            outages[k].push([o.start, o.end]);
+        }
+        let mut faults = vec![Vec::new(); names.len()];
+        for (i, f) in self.fault.iter().enumerate() {
+            let k = index(format!("fault[{i}].sensor"), &f.sensor)?;
+            let fault = f
+                .fault()
+                .map_err(|(key, m)| invalid(format!("fault[{i}].{key}"), m))?;
+            faults[k].push(fault);
+        }
+        let rt = &self.rates;
+        let mut baro = BaroSensor::from_paper("baro", &self.baro, rt.baro_hz);
+        baro.common.outages = std::mem::take(&mut outages[sensors::BARO]);
+        baro.common.faults = std::mem::take(&mut faults[sensors::BARO]);
+        let mut gps = GpsSensor::from_paper("gps", &self.gps, rt.gps_hz, rt.gps_first);
+        gps.common.outages = std::mem::take(&mut outages[sensors::GPS]);
+        gps.common.faults = std::mem::take(&mut faults[sensors::GPS]);
+        let mut out: Vec<SensorRef> = vec![Arc::new(baro), Arc::new(gps)];
+        for (i, t) in self.sensor.iter().enumerate() {
+            let k = i + 2;
+            let s = sensors::build(
+                kinds,
+                t,
+                std::mem::take(&mut outages[k]),
+                std::mem::take(&mut faults[k]),
+            )
+            .map_err(|(key, m)| {
+                let field = if key.is_empty() {
+                    format!("sensor[{i}]")
+                } else {
+                    format!("sensor[{i}].{key}")
+                };
+                invalid(field, format!("({}) {m}", names[k]))
+            })?;
+            out.push(Arc::from(s));
+        }
+        for (k, s) in out.iter().enumerate() {
+            let c: &SensorCommon = s.common();
+            let named = |name: &str| format!("{}.{name}", sensor_field(k));
+            c.validate().map_err(|e| match e {
+                kestrel_ins::InsError::InvalidParameter { name, reason } => {
+                    invalid(named(name), reason)
+                }
+                other => invalid(sensor_field(k), other.to_string()),
+            })?;
+            if k >= 2 {
+                kestrel_ins::aiding::schedule(c, dt).map_err(|e| match e {
+                    kestrel_ins::InsError::InvalidParameter { name, reason } => {
+                        invalid(named(name), reason)
+                    }
+                    other => invalid(sensor_field(k), other.to_string()),
+                })?;
+                if c.first > duration {
+                    return Err(invalid(named("first"), "after the end of the run"));
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The variants of `run.variants`, presets or declared, with their assembled models.
+    fn variants(
+        &self,
+        sensors: &[SensorRef],
+        gains: LoopGains,
+        dt: f64,
+    ) -> Result<Vec<ResolvedVariant>, ScenarioError> {
+        let r = &self.run;
+        if r.variants.is_empty() {
+            return Err(invalid("run.variants", "name at least one variant"));
+        }
+        for (k, v) in self.variant.iter().enumerate() {
+            let field = format!("variant[{k}].name");
+            check_name(&field, &v.name)?;
+            if Variant::from_id(&v.name).is_some() {
+                return Err(invalid(field, format!("{:?} is a preset's name", v.name)));
+            }
+            if self.variant[..k].iter().any(|w| w.name == v.name) {
+                return Err(invalid(field, format!("{:?} is declared twice", v.name)));
+            }
+            if !r.variants.contains(&v.name) {
+                return Err(invalid(
+                    field,
+                    format!("{:?} is declared but not listed in run.variants", v.name),
+                ));
+            }
+        }
+        let i = &self.initial;
+        let mut out = Vec::new();
+        for (n, id) in r.variants.iter().enumerate() {
+            if r.variants[..n].contains(id) {
+                return Err(invalid(
+                    format!("run.variants[{n}]"),
+                    format!("{id:?} is listed twice"),
+                ));
+            }
+            let (spec, preset, at) = match Variant::from_id(id) {
+                Some(p) => (p.spec(), Some(p), format!("run.variants[{n}]")),
+                None => match self.variant.iter().position(|v| &v.name == id) {
+                    Some(k) => (self.variant[k].clone(), None, format!("variant[{k}]")),
+                    None => {
+                        let known: Vec<&str> = Variant::ALL
+                            .iter()
+                            .map(|v| v.id())
+                            .chain(self.variant.iter().map(|v| v.name.as_str()))
+                            .collect();
+                        return Err(invalid(
+                            format!("run.variants[{n}]"),
+                            format!("unknown variant {id:?}; known: {}", known.join(", ")),
+                        ));
+                    }
+                },
+            };
+            let find = |field: String, name: &str| {
+                sensors
+                    .iter()
+                    .position(|s| s.name() == name)
+                    .ok_or_else(|| {
+                        let names: Vec<&str> = sensors.iter().map(|s| s.name()).collect();
+                        invalid(
+                            field,
+                            format!("no sensor {name:?}; the sensors are {}", names.join(", ")),
+                        )
+                    })
+            };
+            let mut measured = Vec::new();
+            for (m, name) in spec.sensors.iter().enumerate() {
+                let field = if preset.is_some() {
+                    at.clone()
+                } else {
+                    format!("{at}.sensors[{m}]")
+                };
+                let k = find(field.clone(), name)?;
+                if measured.contains(&k) {
+                    return Err(invalid(field, format!("{name:?} is listed twice")));
+                }
+                let noise = sensors[k].common().noise_sigma;
+                kestrel_core::check::positive_sigma(noise).map_err(|_| {
+                    invalid(
+                        format!("{}.noise_sigma", sensor_field(k)),
+                        format!("{id} measures {name}: a filter's update needs a noise sigma > 0 whose square does not underflow, got {noise}"),
+                    )
+                })?;
+                measured.push(k);
+            }
+            let input = match spec.mechanization {
+                Mechanization::Conventional => None,
+                Mechanization::Proposed | Mechanization::Loop => {
+                    let field = if preset.is_some() {
+                        at.clone()
+                    } else {
+                        format!("{at}.input")
+                    };
+                    let k = find(field.clone(), &spec.input)?;
+                    if sensors[k].kind() != "baro" {
+                        return Err(invalid(
+                            field,
+                            format!(
+                                "the loop's input must be a barometer (kind baro); {} is {}",
+                                spec.input,
+                                sensors[k].kind()
+                            ),
+                        ));
+                    }
+                    if measured.contains(&k) {
+                        return Err(invalid(
+                            field,
+                            format!(
+                                "{} feeds the loop; measuring it too would use its readings twice",
+                                spec.input
+                            ),
+                        ));
+                    }
+                    Some(k)
+                }
+            };
+            if spec.mechanization == Mechanization::Loop && !measured.is_empty() {
+                return Err(invalid(
+                    format!("{at}.sensors"),
+                    "the loop alone has no filter to measure sensors",
+                ));
+            }
+            if spec.mechanization != Mechanization::Loop && measured.is_empty() {
+                return Err(invalid(
+                    format!("{at}.sensors"),
+                    "a filter needs at least one measured sensor",
+                ));
+            }
+            let gate = spec
+                .gate
+                .map(|p| {
+                    kestrel_filter::Gate::chi_square(1, p).map_err(|e| {
+                        invalid(
+                            format!("{at}.gate"),
+                            format!("an acceptance probability in (0, 1): {e}"),
+                        )
+                    })
+                })
+                .transpose()?;
+            let with: Vec<(usize, &dyn AidingSensor)> =
+                measured.iter().map(|&k| (k, &*sensors[k])).collect();
+            let mut fields = match spec.mechanization {
+                Mechanization::Conventional => {
+                    vec!["accel.noise_sigma, initial.*, rates.baro_hz".to_string()]
+                }
+                _ => vec![
+                    "loop.time_constant or loop.gains, accel.*, initial.*, rates.baro_hz"
+                        .to_string(),
+                ],
+            };
+            fields.extend(
+                input
+                    .iter()
+                    .chain(&measured)
+                    .map(|&k| format!("{}.*", sensor_field(k))),
+            );
+            let fields = fields.join(", ");
+            let model = match spec.mechanization {
+                Mechanization::Loop => None,
+                Mechanization::Conventional => Some(Assembled::conventional(
+                    &CorePrior {
+                        height: i.height_sigma.powi(2),
+                        velocity: i.velocity_sigma.powi(2),
+                        compensator: 0.0,
+                        q_accel: self.accel.q(),
+                    },
+                    &with,
+                    dt,
+                )),
+                Mechanization::Proposed => {
+                    let k = input.unwrap_or(sensors::BARO);
+                    Some(Assembled::proposed(
+                        &CorePrior {
+                            height: i.height_sigma.powi(2),
+                            velocity: i.velocity_sigma.powi(2),
+                            compensator: if gains.k3 == 0.0 {
+                                0.0
+                            } else {
+                                i.compensator_sigma.powi(2)
+                            } + self.accel.bias_sigma.powi(2),
+                            q_accel: self.accel.q(),
+                        },
+                        gains,
+                        (k, &*sensors[k]),
+                        &with,
+                        dt,
+                    ))
+                }
+            }
+            .transpose()
+            .map_err(|e| {
+                invalid(
+                    at.clone(),
+                    format!("{id}: the filter's model cannot be built: {e} (fed by {fields})"),
+                )
+            })?;
+            out.push(ResolvedVariant {
+                spec,
+                preset,
+                sensors: measured,
+                input,
+                model,
+                gate,
+                fields,
+            });
+        }
+        Ok(out)
     }
 }

@@ -1,4 +1,10 @@
-//! The mechanizations compared, by identifier.
+//! The variants a study compares: the paper's six, by identifier ([`Variant`]), and any
+//! declared in a scenario's `[[variant]]` tables ([`VariantSpec`]). A variant is a
+//! mechanization (the navigator the filter corrects, see [`crate::mechanization`]), a
+//! compensation (feedforward or feedback), the aiding sensors its filter measures, the
+//! linearisation point of the loop's `F(h)`, and an optional χ² innovation gate.
+//!
+//! The paper's six:
 //!
 //! | id | filter | INS / loop | compensation | states reset after each update |
 //! |---|---|---|---|---|
@@ -21,7 +27,9 @@
 //! the bias's own mean dynamics (`B_c ← e^{-Δt/τ} B_c`), so that the residual `B - B_c` obeys
 //! the model's `Ḃ = -B/τ + w` and the zeroed filter states remain valid; `S_c` is constant.
 
-/// One mechanization.
+use serde::{Deserialize, Serialize};
+
+/// One of the paper's mechanizations (a preset [`VariantSpec`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Variant {
     /// Conventional filter, INS corrected after each update.
@@ -66,31 +74,158 @@ impl Variant {
         Self::ALL.into_iter().find(|v| v.id() == id)
     }
 
-    /// Whether the variant runs the conventional filter (which updates with the baro).
-    pub fn uses_baro_update(self) -> bool {
-        matches!(
-            self,
-            Variant::ConventionalFeedback | Variant::ConventionalFeedforward
-        )
-    }
-
-    /// The scenario fields that feed this variant's filter (named in its errors).
-    pub fn fields(self) -> &'static str {
-        if self.uses_baro_update() {
-            crate::experiment::CONVENTIONAL_FIELDS
-        } else {
-            crate::experiment::PROPOSED_FIELDS
+    /// The preset's specification: the paper's sensors `baro` and `gps`, no gate.
+    pub fn spec(self) -> VariantSpec {
+        let (mechanization, compensation, linearise) = match self {
+            Variant::ConventionalFeedback => (
+                Mechanization::Conventional,
+                Compensation::Feedback,
+                Linearisation::Navigation,
+            ),
+            Variant::ConventionalFeedforward => (
+                Mechanization::Conventional,
+                Compensation::Feedforward,
+                Linearisation::Navigation,
+            ),
+            Variant::ProposedFeedforward => (
+                Mechanization::Proposed,
+                Compensation::Feedforward,
+                Linearisation::Navigation,
+            ),
+            Variant::ProposedFeedforwardEkf => (
+                Mechanization::Proposed,
+                Compensation::Feedforward,
+                Linearisation::Estimate,
+            ),
+            Variant::ProposedFeedback => (
+                Mechanization::Proposed,
+                Compensation::Feedback,
+                Linearisation::Navigation,
+            ),
+            Variant::BaroLoop => (
+                Mechanization::Loop,
+                Compensation::Feedforward,
+                Linearisation::Navigation,
+            ),
+        };
+        let sensors = match mechanization {
+            Mechanization::Conventional => vec!["baro".into(), "gps".into()],
+            Mechanization::Proposed => vec!["gps".into()],
+            Mechanization::Loop => vec![],
+        };
+        VariantSpec {
+            name: self.id().into(),
+            mechanization,
+            compensation,
+            sensors,
+            input: "baro".into(),
+            linearise,
+            gate: None,
         }
     }
+}
 
+/// The navigator a variant's filter estimates the errors of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mechanization {
+    /// The free-inertial channel, error states `[δh, δv]` (eq. 3), every sensor measured.
+    Conventional,
+    /// The 3rd-order baro-inertial loop, error states `[δh, δv, δa]` plus its input
+    /// barometer's bias and scale factor (eq. 7), the other sensors measured.
+    Proposed,
+    /// The loop alone, no filter.
+    Loop,
+}
+
+/// How a variant's estimates reach its output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Compensation {
+    /// The output is the navigator's minus the estimated error; the navigator is never
+    /// corrected.
+    Feedforward,
+    /// The estimated errors are fed back into the navigator after each update and the
+    /// corresponding states reset to zero.
+    Feedback,
+}
+
+/// Where the proposed filter linearises `F(h)` (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Linearisation {
+    /// At the navigator's height (the paper).
+    Navigation,
+    /// At the estimated true height, navigator minus estimated error (an EKF).
+    Estimate,
+}
+
+/// A variant: a `[[variant]]` table of a scenario, or a preset's [`Variant::spec`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VariantSpec {
+    /// Identifier (unique; not a preset's).
+    pub name: String,
+    /// The navigator the filter corrects.
+    pub mechanization: Mechanization,
+    /// Feedforward or feedback.
+    #[serde(default = "feedforward")]
+    pub compensation: Compensation,
+    /// The sensors the filter measures, by name, in update order.
+    #[serde(default)]
+    pub sensors: Vec<String>,
+    /// The loop's input barometer (proposed and loop mechanizations).
+    #[serde(default = "baro")]
+    pub input: String,
+    /// Where `F(h)` is linearised (proposed mechanization).
+    #[serde(default = "navigation")]
+    pub linearise: Linearisation,
+    /// A χ² innovation gate: the acceptance probability of a consistent filter's scalar
+    /// update (none: every measurement is applied).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gate: Option<f64>,
+}
+
+fn feedforward() -> Compensation {
+    Compensation::Feedforward
+}
+fn baro() -> String {
+    "baro".into()
+}
+fn navigation() -> Linearisation {
+    Linearisation::Navigation
+}
+
+/// A variant ready to run: its specification, its sensors by index and its assembled model.
+#[derive(Debug, Clone)]
+pub struct ResolvedVariant {
+    /// The specification.
+    pub spec: VariantSpec,
+    /// The preset it is, if it is one of the paper's.
+    pub preset: Option<Variant>,
+    /// The measured sensors' indices in [`crate::scenario::Resolved::sensors`], in update order.
+    pub sensors: Vec<usize>,
+    /// The loop's input barometer's index (proposed and loop mechanizations).
+    pub input: Option<usize>,
+    /// The filter's assembled model (`None` for the loop alone).
+    pub model: Option<crate::mechanization::Assembled>,
+    /// The innovation gate.
+    pub gate: Option<kestrel_filter::Gate<f64>>,
+    /// The scenario fields that feed its filter (named in its errors).
+    pub fields: String,
+}
+
+impl ResolvedVariant {
+    /// The identifier.
+    pub fn id(&self) -> &str {
+        &self.spec.name
+    }
     /// NEES degrees of freedom (the filter's state dimension; 0 without a filter).
-    pub fn nees_dof(self) -> usize {
-        match self {
-            Variant::ConventionalFeedback | Variant::ConventionalFeedforward => 4,
-            Variant::ProposedFeedforward
-            | Variant::ProposedFeedforwardEkf
-            | Variant::ProposedFeedback => 5,
-            Variant::BaroLoop => 0,
-        }
+    pub fn nees_dof(&self) -> usize {
+        self.model.as_ref().map_or(0, |m| m.len())
+    }
+    /// Whether the filter measures sensor `s`.
+    pub fn measures(&self, s: usize) -> bool {
+        self.sensors.contains(&s)
     }
 }

@@ -1,0 +1,310 @@
+//! A variant's error-state model, assembled at run time from the navigator's error states and
+//! each sensor's block.
+//!
+//! Conventional (free-inertial channel, eq. 3), then every measured sensor's block:
+//!
+//! ```text
+//!   x = [δh, δv | blocks],   F = [0 1; 2ω_s² 0] ⊕ diag(f_b …),   G w = [0; δA_z | w_b …]
+//! ```
+//!
+//! Proposed (the loop's error dynamics, eq. 7), the input barometer's `[B, S]`, then every
+//! measured sensor's block:
+//!
+//! ```text
+//!   x = [δh, δv, δa | B, S | blocks]
+//!   rows δh, δv, δa:  F = [-K1 1 0; 2ω_s²-K2 0 -1; K3 0 0],  columns B, S: (K1, K2, -K3)·[1, h]
+//!   G: the held baro noise v_B (spectral density σ_B² Δt_B) enters as (K1, K2, -K3), δA_z on δv
+//! ```
+//!
+//! With the paper's sensors (`baro` and `gps`) these are exactly the 4- and 5-state models of
+//! [`kestrel_ins::conventional`] and [`kestrel_ins::proposed`] (a test checks that the
+//! discretised steps agree to the last bit). `F(h) = F0 + h F1` with `F1` only in the input's
+//! scale column, so `Φ(h) = Φ0 + h Φ1` exactly ([`AffineStep::discretise`], Van Loan at
+//! `h = 0` and `h = 1`).
+//!
+//! Each block's driven states have their own noise input, so the noise inputs number at most
+//! the states: `G` is stored `N × N` (unused columns zero, `Q_c` zero there).
+
+use kestrel_core::{CoreError, SpectralDensity};
+use kestrel_ins::aiding::{self, AidingSensor};
+use kestrel_ins::constants::SCHULER_W2;
+use kestrel_ins::gains::LoopGains;
+use kestrel_ins::proposed::AffineStep;
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+
+/// Where a sensor's block sits in the assembled state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BlockAt {
+    /// The sensor's index in the study's sensors.
+    pub sensor: usize,
+    /// Index of its first state.
+    pub offset: usize,
+    /// Index of its bias state, if it has one.
+    pub bias: Option<usize>,
+    /// Index of its scale-factor state, if it has one.
+    pub scale: Option<usize>,
+    /// Number of states.
+    pub len: usize,
+}
+
+/// A variant's assembled, discretised error-state model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assembled {
+    /// State names, in order.
+    pub names: Vec<String>,
+    /// The navigator's own error states (`[δh, δv]` or `[δh, δv, δa]`).
+    pub core: usize,
+    /// The loop's input barometer's block (proposed).
+    pub input: Option<BlockAt>,
+    /// The measured sensors' blocks, in update order (empty blocks included).
+    pub measured: Vec<BlockAt>,
+    /// `F0` (`F = F0 + h F1`).
+    pub f0: DMatrix<f64>,
+    /// `F1` (zero for the conventional mechanization).
+    pub f1: DMatrix<f64>,
+    /// `G`, `N × N`.
+    pub g: DMatrix<f64>,
+    /// Diagonal `Q_c`.
+    pub q: DVector<f64>,
+    /// Prior covariance diagonal.
+    pub p0: DVector<f64>,
+    phi0: DMatrix<f64>,
+    phi1: DMatrix<f64>,
+    qd: DMatrix<f64>,
+}
+
+/// The prior variances and noise of the navigator's own error states.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CorePrior {
+    /// Height error variance, m².
+    pub height: f64,
+    /// Velocity error variance, m²/s².
+    pub velocity: f64,
+    /// Loop compensator error variance, m²/s⁴ (proposed; includes the accelerometer bias).
+    pub compensator: f64,
+    /// Accelerometer noise spectral density `q_a`.
+    pub q_accel: f64,
+}
+
+struct Builder {
+    names: Vec<String>,
+    f0: Vec<(usize, usize, f64)>,
+    f1: Vec<(usize, usize, f64)>,
+    g: Vec<(usize, usize, f64)>,
+    q: Vec<f64>,
+    p0: Vec<f64>,
+}
+
+impl Builder {
+    fn new(core: &[&str], p0: &[f64]) -> Self {
+        Self {
+            names: core.iter().map(|s| s.to_string()).collect(),
+            f0: vec![],
+            f1: vec![],
+            g: vec![],
+            q: vec![],
+            p0: p0.to_vec(),
+        }
+    }
+    /// A noise input on `rows` with spectral density `q`; returns its column.
+    fn input(&mut self, rows: &[(usize, f64)], q: f64) {
+        let col = self.q.len();
+        for &(r, v) in rows {
+            self.g.push((r, col, v));
+        }
+        self.q.push(q);
+    }
+    fn block(&mut self, sensor: usize, s: &dyn AidingSensor) -> BlockAt {
+        let b = aiding::block(s);
+        let offset = self.names.len();
+        let c = s.common();
+        let bias = c.bias.has_state().then_some(offset);
+        let scale = c
+            .scale_sigma
+            .is_some()
+            .then_some(offset + usize::from(bias.is_some()));
+        for k in 0..b.len() {
+            let i = offset + k;
+            self.names.push(b.names[k].clone());
+            self.f0.push((i, i, b.f[k]));
+            self.p0.push(b.p0[k]);
+            // Only a driven state gets a noise input (so that `F1 G = 0` holds for the
+            // undriven scale factor).
+            if b.q[k] != 0.0 {
+                self.input(&[(i, 1.0)], b.q[k]);
+            }
+        }
+        BlockAt {
+            sensor,
+            offset,
+            bias,
+            scale,
+            len: b.len(),
+        }
+    }
+    fn finish(
+        self,
+        core: usize,
+        input: Option<BlockAt>,
+        measured: Vec<BlockAt>,
+        dt: f64,
+    ) -> Result<Assembled, CoreError> {
+        let n = self.names.len();
+        let dense = |e: &[(usize, usize, f64)]| {
+            let mut m = DMatrix::zeros(n, n);
+            for &(i, j, v) in e {
+                m[(i, j)] = v;
+            }
+            m
+        };
+        let mut q = DVector::zeros(n);
+        q.rows_mut(0, self.q.len()).copy_from_slice(&self.q);
+        let mut a = Assembled {
+            names: self.names,
+            core,
+            input,
+            measured,
+            f0: dense(&self.f0),
+            f1: dense(&self.f1),
+            g: dense(&self.g),
+            q,
+            p0: DVector::from_vec(self.p0),
+            phi0: DMatrix::zeros(0, 0),
+            phi1: DMatrix::zeros(0, 0),
+            qd: DMatrix::zeros(0, 0),
+        };
+        a.discretise(dt)?;
+        Ok(a)
+    }
+}
+
+fn fixed<const N: usize>(m: &DMatrix<f64>) -> SMatrix<f64, N, N> {
+    SMatrix::<f64, N, N>::from_fn(|i, j| m[(i, j)])
+}
+
+impl Assembled {
+    /// The conventional mechanization measuring `sensors` (index and sensor, in update order).
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError`] if the model cannot be discretised over `dt`, or
+    /// [`CoreError::InvalidParameter`] naming `states` for more states than [`super::MAX_STATES`].
+    pub fn conventional(
+        prior: &CorePrior,
+        sensors: &[(usize, &dyn AidingSensor)],
+        dt: f64,
+    ) -> Result<Self, CoreError> {
+        let mut b = Builder::new(&["δh", "δv"], &[prior.height, prior.velocity]);
+        b.f0.push((0, 1, 1.0));
+        b.f0.push((1, 0, 2.0 * SCHULER_W2));
+        b.input(&[(1, 1.0)], prior.q_accel);
+        let measured = sensors.iter().map(|&(i, s)| b.block(i, s)).collect();
+        b.finish(2, None, measured, dt)
+    }
+
+    /// The proposed mechanization: the loop with `gains` fed by `input` (index and sensor),
+    /// measuring `sensors`. The held baro noise has spectral density `σ_B² dt`.
+    ///
+    /// # Errors
+    ///
+    /// As [`Assembled::conventional`], and [`CoreError::InvalidParameter`] naming `F1` if the
+    /// affine discretisation does not apply.
+    pub fn proposed(
+        prior: &CorePrior,
+        gains: LoopGains,
+        input: (usize, &dyn AidingSensor),
+        sensors: &[(usize, &dyn AidingSensor)],
+        dt: f64,
+    ) -> Result<Self, CoreError> {
+        let (k1, k2, k3) = (gains.k1, gains.k2, gains.k3);
+        let mut b = Builder::new(
+            &["δh", "δv", "δa"],
+            &[prior.height, prior.velocity, prior.compensator],
+        );
+        b.f0.extend([
+            (0, 0, -k1),
+            (0, 1, 1.0),
+            (1, 0, 2.0 * SCHULER_W2 - k2),
+            (1, 2, -1.0),
+            (2, 0, k3),
+        ]);
+        let sigma = input.1.common().noise_sigma;
+        b.input(&[(0, k1), (1, k2), (2, -k3)], sigma * sigma * dt);
+        b.input(&[(1, 1.0)], prior.q_accel);
+        let inp = b.block(input.0, input.1);
+        if let Some(i) = inp.bias {
+            b.f0.extend([(0, i, k1), (1, i, k2), (2, i, -k3)]);
+        }
+        if let Some(i) = inp.scale {
+            b.f1.extend([(0, i, k1), (1, i, k2), (2, i, -k3)]);
+        }
+        let measured = sensors.iter().map(|&(i, s)| b.block(i, s)).collect();
+        b.finish(3, Some(inp), measured, dt)
+    }
+
+    /// Number of states.
+    pub fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    /// Whether the model has no state (never: the navigator has at least two).
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+
+    /// Whether `F` depends on the height.
+    pub fn is_affine(&self) -> bool {
+        self.f1.iter().any(|v| *v != 0.0)
+    }
+
+    fn discretise(&mut self, dt: f64) -> Result<(), CoreError> {
+        let n = self.len();
+        super::with_states!(
+            n,
+            |N| {
+                let s = self.affine_step::<N>(dt)?;
+                self.phi0 = DMatrix::from_fn(n, n, |i, j| s.phi0()[(i, j)]);
+                self.phi1 = DMatrix::from_fn(n, n, |i, j| s.phi1()[(i, j)]);
+                self.qd = DMatrix::from_fn(n, n, |i, j| s.qd()[(i, j)]);
+                Ok(())
+            },
+            Err(CoreError::InvalidParameter {
+                name: "states",
+                reason: "the assembled model has more states than the filter sizes compiled (kestrel_vertical::mechanization::MAX_STATES)",
+            })
+        )
+    }
+
+    fn affine_step<const N: usize>(&self, dt: f64) -> Result<AffineStep<f64, N>, CoreError> {
+        let q = SVector::<f64, N>::from_fn(|i, _| self.q[i]);
+        AffineStep::discretise(
+            &fixed::<N>(&self.f0),
+            &fixed::<N>(&self.f1),
+            &fixed::<N>(&self.g),
+            &SpectralDensity::Diagonal(q),
+            dt,
+        )
+    }
+
+    /// The discretised steps in the compiled size `N` (`N` must be [`Assembled::len`]).
+    ///
+    /// # Errors
+    ///
+    /// As [`kestrel_core::DiscreteStep::new`] (the stored `Q_d` was validated when assembled,
+    /// so this does not fail for a model built here).
+    pub fn steps<const N: usize>(&self) -> Result<AffineStep<f64, N>, CoreError> {
+        debug_assert_eq!(N, self.len());
+        let base = kestrel_core::DiscreteStep::new(fixed::<N>(&self.phi0), fixed::<N>(&self.qd))?;
+        AffineStep::from_parts(base, fixed::<N>(&self.phi1))
+    }
+
+    /// The prior covariance in the compiled size `N`.
+    pub fn prior<const N: usize>(&self) -> SMatrix<f64, N, N> {
+        SMatrix::<f64, N, N>::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| self.p0[i]))
+    }
+
+    /// `(F(h), G, Q_c)` as dense matrices, for analysis.
+    pub fn continuous(&self, h: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+        (&self.f0 + &self.f1 * h, self.g.clone(), self.q.clone())
+    }
+}
