@@ -56,12 +56,14 @@ pub mod stream {
 /// computed from the variant's innovations of that sensor: mean NIS (1 for a consistent
 /// filter), the Ljung-Box whiteness test over 10 lags at 5% (1 if the run's innovations are
 /// rejected as non-white, so its mean is the rejection rate, 5% for a white sequence), the
-/// normalised lag-1 autocorrelation (see `kestrel_analysis::consistency`), and the number of
-/// readings the variant's gate rejected (gated variants only).
-pub const SENSOR_STATS: [&str; 4] = [
+/// normalised lag-1 autocorrelation (see `kestrel_analysis::consistency`), the number of
+/// updates applied, and the number of readings the variant's gate rejected (gated variants
+/// only).
+pub const SENSOR_STATS: [&str; 5] = [
     "nis_mean",
     "ljung_box_reject",
     "lag1_autocorrelation",
+    "updates",
     "rejected",
 ];
 
@@ -78,8 +80,9 @@ impl Innovations {
     /// first statistic.
     fn record(&self, v: usize, first: usize, gated: bool, out: &mut RunRecord) {
         use kestrel_analysis::consistency::{autocorrelation_test, ljung_box};
+        out.set_run_stat(v, first + 3, self.nis.len() as f64);
         if gated {
-            out.set_run_stat(v, first + 3, self.rejected as f64);
+            out.set_run_stat(v, first + 4, self.rejected as f64);
         }
         if self.nis.is_empty() {
             return;

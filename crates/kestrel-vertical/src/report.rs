@@ -818,34 +818,43 @@ pub fn markdown(resolved: &Resolved, results: &[TrajectoryResult], claims: &[Cla
         }
         s.push('\n');
     }
-    s.push_str("## Innovation consistency (GPS updates, per run, averaged over runs)\n\n");
-    s.push_str("Mean NIS (1 for a consistent filter; the band is the 95% χ² band of the average over all runs' updates), Ljung-Box whiteness rejection rate at 5% over 10 lags (5% for white innovations, ± its binomial SE), mean lag-1 autocorrelation.\n\n");
-    s.push_str("| trajectory | variant | mean NIS | band | Ljung-Box rejections | lag-1 autocorrelation |\n|---|---|---|---|---|---|\n");
+    s.push_str("## Innovation consistency (per measured sensor, per run, averaged over runs)\n\n");
+    s.push_str("Mean NIS of the applied updates (1 for a consistent filter; the band is the 95% χ² band of the average over all runs' updates), Ljung-Box whiteness rejection rate at 5% over 10 lags (5% for white innovations, ± its binomial SE), mean lag-1 autocorrelation, applied updates per run, and readings the variant's χ² gate rejected per run (– without a gate).\n\n");
+    s.push_str("| trajectory | variant | sensor | mean NIS | band | Ljung-Box rejections | lag-1 autocorrelation | updates | rejected |\n|---|---|---|---|---|---|---|---|---|\n");
     for r in results {
         for v in &resolved.variants {
             let id = v.id();
-            let (Some(n), Some(lb), Some(ac)) = (
-                r.summary.run_stat(id, "gps_nis_mean"),
-                r.summary.run_stat(id, "gps_ljung_box_reject"),
-                r.summary.run_stat(id, "gps_lag1_autocorrelation"),
-            ) else {
-                continue;
-            };
-            let updates = resolved.gps_epochs().count();
-            let band =
-                kestrel_analysis::consistency::average_chi_square_bounds(1, updates * n.runs, 0.05)
-                    .map(|(a, b)| format!("[{a:.3}, {b:.3}]"))
-                    .unwrap_or_default();
-            s.push_str(&format!(
-                "| {} | {id} | {:.3} ± {:.3} | {band} | {:.1}% ± {:.1}% | {:+.3} ± {:.3} |\n",
-                r.name,
-                n.mean,
-                n.se,
-                100.0 * lb.mean,
-                100.0 * (0.05f64 * 0.95 / lb.runs as f64).sqrt(),
-                ac.mean,
-                ac.se
-            ));
+            for &k in &v.sensors {
+                let sensor = resolved.sensors[k].name();
+                let stat = |st: &str| r.summary.run_stat(id, &format!("{sensor}_{st}"));
+                let (Some(n), Some(lb), Some(ac), Some(u)) = (
+                    stat("nis_mean"),
+                    stat("ljung_box_reject"),
+                    stat("lag1_autocorrelation"),
+                    stat("updates"),
+                ) else {
+                    continue;
+                };
+                let updates = (u.mean * u.runs as f64).round() as usize;
+                let band =
+                    kestrel_analysis::consistency::average_chi_square_bounds(1, updates, 0.05)
+                        .map(|(a, b)| format!("[{a:.3}, {b:.3}]"))
+                        .unwrap_or_default();
+                let rejected = stat("rejected")
+                    .map(|x| format!("{:.2} ± {:.2}", x.mean, x.se))
+                    .unwrap_or_else(|| "–".into());
+                s.push_str(&format!(
+                    "| {} | {id} | {sensor} | {:.3} ± {:.3} | {band} | {:.1}% ± {:.1}% | {:+.3} ± {:.3} | {:.0} | {rejected} |\n",
+                    r.name,
+                    n.mean,
+                    n.se,
+                    100.0 * lb.mean,
+                    100.0 * (0.05f64 * 0.95 / lb.runs as f64).sqrt(),
+                    ac.mean,
+                    ac.se,
+                    u.mean,
+                ));
+            }
         }
     }
     s.push('\n');

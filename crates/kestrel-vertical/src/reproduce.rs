@@ -196,7 +196,7 @@ enum Piece<'a> {
     /// The ANEES of one filter family (one state dimension) with its χ² band.
     Anees {
         r: &'a TrajectoryResult,
-        family: &'static str,
+        family: &'a str,
         vars: &'a [&'a str],
     },
 }
@@ -316,7 +316,38 @@ pub fn write(
             Variant::ProposedFeedback.id(),
         ],
     );
-    let filters: Vec<&str> = conventional.iter().chain(&proposed).copied().collect();
+    // The scenario's declared variants: one comparison figure, and their ANEES grouped by
+    // state dimension (the NEES's degrees of freedom).
+    let declared: Vec<&str> = resolved
+        .variants
+        .iter()
+        .filter(|v| v.preset.is_none() && v.model.is_some())
+        .map(|v| v.id())
+        .collect();
+    let mut families: Vec<(String, Vec<&str>)> = Vec::new();
+    for v in resolved
+        .variants
+        .iter()
+        .filter(|v| declared.contains(&v.id()))
+    {
+        let family = format!("{}-state", v.nees_dof());
+        match families.iter_mut().find(|(f, _)| *f == family) {
+            Some((_, vars)) => vars.push(v.id()),
+            None => families.push((family, vec![v.id()])),
+        }
+    }
+    let filters: Vec<&str> = conventional
+        .iter()
+        .chain(&proposed)
+        .copied()
+        .chain(
+            resolved
+                .variants
+                .iter()
+                .filter(|v| declared.contains(&v.id()) && v.measures(crate::sensors::GPS))
+                .map(|v| v.id()),
+        )
+        .collect();
     let mut pieces = Vec::new();
     for r in results {
         pieces.push(Piece::Csv(r));
@@ -325,9 +356,23 @@ pub fn write(
             if !filters.is_empty() {
                 pieces.push(Piece::Anis { r, vars: &filters });
             }
-            for (family, vars) in [("conventional", &conventional), ("proposed", &proposed)] {
+            for (family, vars) in [("conventional", &conventional), ("proposed", &proposed)]
+                .into_iter()
+                .chain(families.iter().map(|(f, v)| (f.as_str(), v)))
+            {
                 if !vars.is_empty() {
                     pieces.push(Piece::Anees { r, family, vars });
+                }
+            }
+            if !declared.is_empty() {
+                for (ch, unit) in [("altitude", "m"), ("velocity", "m/s")] {
+                    pieces.push(Piece::Rms {
+                        r,
+                        kind: "declared",
+                        vars: &declared,
+                        ch,
+                        unit,
+                    });
                 }
             }
             // A comparison figure only for a proposed variant the scenario contains.
