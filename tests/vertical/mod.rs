@@ -11,6 +11,7 @@ mod noiseless;
 mod observability;
 mod perturbation;
 mod scenario;
+mod sensors;
 
 use kestrel::vertical::Scenario;
 use kestrel::vertical::reproduce::{Overrides, resolve};

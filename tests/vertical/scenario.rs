@@ -220,3 +220,125 @@ fn the_printed_scenario_names_every_key() {
         );
     }
 }
+
+#[test]
+fn bad_sensor_and_variant_tables_name_their_field() {
+    let radar = "[[sensor]]\nname = \"radar\"\nkind = \"radar-altimeter\"\nrate_hz = 10.0\nnoise_sigma = 1.0\nmax_height = 1500.0\nterrain = [[0.0, 0.0]]\n";
+    let variant = |body: &str| {
+        format!(
+            "[run]\nvariants = [\"v\"]\n{radar}[[variant]]\nname = \"v\"\nmechanization = \"conventional\"\n{body}"
+        )
+    };
+    let cases: Vec<(String, &str, &str)> = vec![
+        (
+            "[[sensor]]\nname = \"s\"\nkind = \"sonar\"\nrate_hz = 10.0\nnoise_sigma = 1.0\n".into(),
+            "sensor[0].kind",
+            "radar-altimeter",
+        ),
+        (
+            "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = 1.0\ncolour = 1\n".into(),
+            "sensor[0].colour",
+            "unknown",
+        ),
+        (
+            "[[sensor]]\nname = \"s\"\nkind = \"radar-altimeter\"\nrate_hz = 10.0\nnoise_sigma = 1.0\nmax_height = 1.0\n".into(),
+            "sensor[0]",
+            "terrain",
+        ),
+        (
+            "[[sensor]]\nname = \"gps\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = 1.0\n".into(),
+            "sensor[0].name",
+            "taken",
+        ),
+        (
+            "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 3.0\nnoise_sigma = 1.0\n".into(),
+            "sensor[0].rate_hz",
+            "divide",
+        ),
+        (
+            "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = -1.0\n".into(),
+            "sensor[0].noise_sigma",
+            "",
+        ),
+        (
+            "[[sensor]]\nname = \"s\"\nkind = \"vertical-velocity\"\nrate_hz = 1.0\nnoise_sigma = 1.0\nbias = { model = \"gauss-markov\", tau = 0.0, driving_sigma = 1.0, initial_sigma = 1.0 }\n".into(),
+            "sensor[0].bias",
+            "tau",
+        ),
+        (variant("sensors = [\"baro\", \"sonar\"]\n"), "variant[0].sensors[1]", "no sensor"),
+        (variant("sensors = [\"gps\", \"gps\"]\n"), "variant[0].sensors[1]", "twice"),
+        (variant("sensors = []\n"), "variant[0].sensors", "at least one"),
+        (variant("sensors = [\"gps\"]\ngate = 1.5\n"), "variant[0].gate", ""),
+        (
+            variant("sensors = [\"gps\"]\nmechanization = \"proposed\"\n"),
+            "mechanization",
+            "duplicate",
+        ),
+        (
+            format!("[run]\nvariants = [\"v\"]\n{radar}[[variant]]\nname = \"v\"\nmechanization = \"proposed\"\ninput = \"radar\"\nsensors = [\"gps\"]\n"),
+            "variant[0].input",
+            "barometer",
+        ),
+        (
+            format!("[run]\nvariants = [\"v\"]\n[[variant]]\nname = \"v\"\nmechanization = \"proposed\"\nsensors = [\"gps\", \"baro\"]\n"),
+            "variant[0].input",
+            "twice",
+        ),
+        (
+            "[[variant]]\nname = \"v\"\nmechanization = \"conventional\"\nsensors = [\"gps\"]\n".into(),
+            "variant[0].name",
+            "not listed",
+        ),
+        (
+            "[run]\nvariants = [\"baro-loop\"]\n[[variant]]\nname = \"baro-loop\"\nmechanization = \"loop\"\n".into(),
+            "variant[0].name",
+            "preset",
+        ),
+        (
+            "[run]\nvariants = [\"baro-loop\", \"baro-loop\"]\n".into(),
+            "run.variants[1]",
+            "twice",
+        ),
+        (
+            "[[outage]]\nsensor = \"sonar\"\nstart = 1.0\nend = 2.0\n".into(),
+            "outage[0].sensor",
+            "no sensor",
+        ),
+        (
+            "[[outage]]\nsensor = \"gps\"\nstart = 2.0\nend = 1.0\n".into(),
+            "outage[0]",
+            "start < end",
+        ),
+        (
+            "[[fault]]\nsensor = \"gps\"\nkind = \"ramp\"\nsize = 1.0\n".into(),
+            "fault[0].kind",
+            "spike, step",
+        ),
+        (
+            "[[fault]]\nsensor = \"gps\"\nkind = \"spike\"\nstart = 1.0\nsize = 1.0\n".into(),
+            "fault[0].at",
+            "",
+        ),
+        (
+            "[[fault]]\nsensor = \"gps\"\nkind = \"spike\"\nat = nan\nsize = 1.0\n".into(),
+            "gps.faults",
+            "",
+        ),
+    ];
+    for (toml, field, says) in &cases {
+        let msg = err(toml);
+        assert!(
+            msg.contains(field) && msg.contains(says),
+            "error for {toml:?} does not name {field} ({says}): {msg}"
+        );
+    }
+    // More states than the compiled filter sizes: five barometers of two states each on the
+    // INS's two.
+    let mut toml = String::from("[run]\nvariants = [\"v\"]\n");
+    for k in 0..5 {
+        toml.push_str(&format!("[[sensor]]\nname = \"b{k}\"\nkind = \"baro\"\nrate_hz = 10.0\nnoise_sigma = 1.0\nbias = {{ model = \"constant\", initial_sigma = 1.0 }}\nscale_sigma = 0.01\n"));
+    }
+    toml.push_str("[[variant]]\nname = \"v\"\nmechanization = \"conventional\"\nsensors = [\"b0\", \"b1\", \"b2\", \"b3\", \"b4\"]\n");
+    let msg = err(&toml);
+    assert!(msg.contains("variant[0]") && msg.contains("MAX_STATES"), "{msg}");
+}

@@ -91,6 +91,20 @@ pub enum Mismatch {
         /// Runs.
         runs: usize,
     },
+    /// A sample statistic of a simulator is outside the band its model implies.
+    #[error("{what} {value:e} outside [{low:e}, {high:e}] ({samples} samples)")]
+    Statistic {
+        /// What was measured (`<state> variance`, `noise mean` …).
+        what: String,
+        /// Its value.
+        value: f64,
+        /// Lower bound.
+        low: f64,
+        /// Upper bound.
+        high: f64,
+        /// Sample size.
+        samples: usize,
+    },
     /// An input the check cannot use (a scale that is not positive, too few runs, a model that
     /// does not discretise).
     #[error("invalid input: {0}")]
@@ -181,11 +195,37 @@ pub fn check_jacobian<Mm, const N: usize, const M: usize>(
 where
     Mm: MeasurementModel<f64, N, M> + ?Sized,
 {
+    check_jacobian_with(model, op, x, scales, &SVector::zeros())
+}
+
+/// [`check_jacobian`] for a `predict` that forms its value as a difference of terms of size
+/// up to `magnitude` (per measurement row): the rounding of each evaluation is then
+/// `ε · magnitude`, not `ε` times the value, and the tolerance's rounding term uses the
+/// larger. (A sensor's `q(nav) - q(truth)` is such a difference: of two heights of 1000 m
+/// for an error of a few metres.)
+///
+/// # Errors
+///
+/// As [`check_jacobian`].
+pub fn check_jacobian_with<Mm, const N: usize, const M: usize>(
+    model: &Mm,
+    op: &Mm::Op,
+    x: &SVector<f64, N>,
+    scales: &SVector<f64, N>,
+    magnitude: &SVector<f64, M>,
+) -> Result<(), Mismatch>
+where
+    Mm: MeasurementModel<f64, N, M> + ?Sized,
+{
     let h = model.h(op);
     let z0 = model.predict(x, op);
     let size = |i: usize| -> f64 {
         let terms: f64 = (0..N).map(|j| (h[(i, j)] * x[j]).abs()).sum();
-        z0[i].abs().max(terms).max(f64::MIN_POSITIVE)
+        z0[i]
+            .abs()
+            .max(terms)
+            .max(magnitude[i].abs())
+            .max(f64::MIN_POSITIVE)
     };
     let diff = |j: usize, d: f64| -> Result<SVector<f64, M>, Mismatch> {
         let mut xp = *x;

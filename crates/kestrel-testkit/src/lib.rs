@@ -14,6 +14,9 @@
 //!   against finite differences, every form through your model (one verdict, symmetric, PSD,
 //!   within the propagated rounding bound), a Monte Carlo NEES/NIS test, and that rounding
 //!   bound itself ([`conformance::RoundingBound`]).
+//! - [`sensor`]: the checks for an aiding-sensor kind — its measurement row against finite
+//!   differences of its truth simulator, and its simulator against its error-state block and
+//!   noise by Monte Carlo.
 //! - [`exact`]: exact rational values of `f32`/`f64`/`Dd` numbers, for references computed in
 //!   rational arithmetic.
 
@@ -21,4 +24,5 @@ pub mod conformance;
 pub mod exact;
 pub mod forms;
 pub mod reference;
+pub mod sensor;
 pub mod strategies;

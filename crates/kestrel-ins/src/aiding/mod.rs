@@ -534,3 +534,51 @@ pub fn bias_decay(c: &SensorCommon, dt: f64) -> f64 {
         _ => 1.0,
     }
 }
+
+/// A sensor's measurement as a [`kestrel_core::MeasurementModel`] on the error state
+/// `x = [δh, δv, b, s]` at the navigation solution `nav` (for checks: `b` and `s` enter only
+/// if the sensor has them). `predict` is the nonlinear measurement the truth simulator
+/// implies, `m(x) = q(nav) - (1 + s) q(nav - δ) - b`, and `h` is [`row`]'s linearisation, so
+/// that finite differences of `predict` check `jacobian` and the block's signs.
+#[derive(Debug, Clone, Copy)]
+pub struct Linearised<'a> {
+    /// The sensor.
+    pub sensor: &'a dyn AidingSensor,
+    /// The navigation solution.
+    pub nav: Kinematics,
+}
+
+impl kestrel_core::MeasurementModel<f64, 4, 1> for Linearised<'_> {
+    type Op = ();
+    fn h(&self, _: &()) -> nalgebra::SMatrix<f64, 1, 4> {
+        let r = row(self.sensor, &self.nav);
+        let c = self.sensor.common();
+        let mut own = r.own.iter();
+        let b = if c.bias.has_state() {
+            own.next().copied().unwrap_or(0.0)
+        } else {
+            0.0
+        };
+        let s = if c.scale_sigma.is_some() {
+            own.next().copied().unwrap_or(0.0)
+        } else {
+            0.0
+        };
+        nalgebra::SMatrix::<f64, 1, 4>::new(r.core[0], r.core[1], b, s)
+    }
+    fn r(&self, _: &()) -> nalgebra::SMatrix<f64, 1, 1> {
+        nalgebra::SMatrix::<f64, 1, 1>::new(row(self.sensor, &self.nav).r)
+    }
+    fn predict(&self, x: &nalgebra::SVector<f64, 4>, _: &()) -> nalgebra::SVector<f64, 1> {
+        let c = self.sensor.common();
+        let truth = Kinematics {
+            h: self.nav.h - x[0],
+            v: self.nav.v - x[1],
+            ..self.nav
+        };
+        let q = self.sensor.quantity(&truth);
+        let b = if c.bias.has_state() { x[2] } else { 0.0 };
+        let s = if c.scale_sigma.is_some() { x[3] } else { 0.0 };
+        nalgebra::SVector::<f64, 1>::new(self.sensor.quantity(&self.nav) - (q + b + s * q))
+    }
+}
