@@ -280,7 +280,7 @@ fn bad_sensor_and_variant_tables_name_their_field() {
             "barometer",
         ),
         (
-            format!("[run]\nvariants = [\"v\"]\n[[variant]]\nname = \"v\"\nmechanization = \"proposed\"\nsensors = [\"gps\", \"baro\"]\n"),
+            "[run]\nvariants = [\"v\"]\n[[variant]]\nname = \"v\"\nmechanization = \"proposed\"\nsensors = [\"gps\", \"baro\"]\n".into(),
             "variant[0].input",
             "twice",
         ),
