@@ -340,5 +340,8 @@ fn bad_sensor_and_variant_tables_name_their_field() {
     }
     toml.push_str("[[variant]]\nname = \"v\"\nmechanization = \"conventional\"\nsensors = [\"b0\", \"b1\", \"b2\", \"b3\", \"b4\"]\n");
     let msg = err(&toml);
-    assert!(msg.contains("variant[0]") && msg.contains("MAX_STATES"), "{msg}");
+    assert!(
+        msg.contains("variant[0]") && msg.contains("MAX_STATES"),
+        "{msg}"
+    );
 }

@@ -249,5 +249,8 @@ pub(crate) fn build(
     )
 }
 
+/// The TOML table a kind's builder reads (the `toml` kestrel is built with).
+pub use toml::Table;
+
 /// The shared handle of a sensor.
 pub type SensorRef = Arc<dyn AidingSensor>;
