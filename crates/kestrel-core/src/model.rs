@@ -213,6 +213,20 @@ impl<T: Scalar, const N: usize> DiscreteStep<T, N> {
         })
     }
 
+    /// Replaces `Φ` in place, keeping `Q_d` and its factors: [`DiscreteStep::with_phi`]
+    /// without copying the noise, for a step family evaluated on every epoch.
+    ///
+    /// # Errors
+    ///
+    /// [`CoreError::NonFinite`] naming `Phi` if `phi` is not finite; the step is then
+    /// unchanged.
+    #[inline]
+    pub fn set_phi(&mut self, phi: SMatrix<T, N, N>) -> Result<(), CoreError> {
+        check_phi(&phi)?;
+        self.phi = phi;
+        Ok(())
+    }
+
     /// The state transition matrix `Φ`.
     #[inline]
     pub fn phi(&self) -> &SMatrix<T, N, N> {

@@ -167,6 +167,17 @@ impl<T: Scalar, const N: usize> AffineStep<T, N> {
     pub fn at(&self, h: T) -> Result<DiscreteStep<T, N>, CoreError> {
         self.base.with_phi(self.base.phi() + self.phi1 * h)
     }
+
+    /// Sets `step` (a step of this family, such as a copy of [`AffineStep::base`]) to the step
+    /// at `h` in place ([`DiscreteStep::set_phi`]).
+    ///
+    /// # Errors
+    ///
+    /// As [`AffineStep::at`]; `step` is then unchanged.
+    #[inline]
+    pub fn set_at(&self, h: T, step: &mut DiscreteStep<T, N>) -> Result<(), CoreError> {
+        step.set_phi(self.base.phi() + self.phi1 * h)
+    }
 }
 
 impl<T: Scalar> ContinuousModel<T, 5, 3> for ProposedModel {

@@ -386,6 +386,7 @@ impl VerticalExperiment {
             .steps::<N>()
             .map_err(|e| RunError::at(v, 0.0)(e.into()))?;
         let affine = model.is_affine();
+        let mut step = *steps.base();
         let mut kf = AnyFilter::new(
             r.form,
             SVector::<f64, N>::zeros(),
@@ -399,7 +400,11 @@ impl VerticalExperiment {
         })?;
         let feedback = v.spec.compensation == Compensation::Feedback;
         let mut inn: Vec<Innovations> = (0..model.measured.len())
-            .map(|_| Innovations::default())
+            .map(|_| Innovations {
+                residuals: Vec::with_capacity(r.baro_epochs + 1),
+                nis: Vec::with_capacity(r.baro_epochs + 1),
+                rejected: 0,
+            })
             .collect();
         let mut truth_x = SVector::<f64, N>::zeros();
         for j in 0..=r.baro_epochs {
@@ -408,15 +413,12 @@ impl VerticalExperiment {
                 let h_op = nav.operating_point(kf.state()[0]);
                 nav.integrate(&s.f[(j - 1) * r.ins_per_baro..j * r.ins_per_baro], dt);
                 if affine {
-                    // Borrowed inside the Result, not moved out of it (a large copy per
-                    // predict otherwise).
-                    match &steps.at(h_op) {
-                        Ok(step) => kf.predict(step).map_err(RunError::at(v, t))?,
-                        Err(e) => return Err(RunError::at(v, t)(e.clone().into())),
-                    }
-                } else {
-                    kf.predict(steps.base()).map_err(RunError::at(v, t))?;
+                    // Φ(h) set in place: Q_d and its factors are not copied per epoch.
+                    steps
+                        .set_at(h_op, &mut step)
+                        .map_err(|e| RunError::at(v, t)(e.into()))?;
                 }
+                kf.predict(&step).map_err(RunError::at(v, t))?;
             }
             let mut applied = false;
             for (m, b) in model.measured.iter().enumerate() {
@@ -432,7 +434,7 @@ impl VerticalExperiment {
                 for k in 0..b.len {
                     h[b.offset + k] = row.own[k];
                 }
-                let z = aiding::measurement(sensor, &at, y);
+                let z = row.q - y;
                 let o = kf
                     .update(
                         &ScalarMeasurement { h, r: row.r },

@@ -24,7 +24,7 @@
 //!   ḃ = f_b b + w,  f_b = -1/τ (Gauss–Markov) or 0,   ṡ = 0,   P0 = diag(σ_b0², σ_s²).
 //! ```
 //!
-//! **Its measurement** for a filter navigating `(ĥ, v̂)` is `m = q(t, ĥ, v̂) - y`. With
+//! **Its measurement** ([`row`]) for a filter navigating `(ĥ, v̂)` is `m = q(t, ĥ, v̂) - y`. With
 //! `δh = ĥ - h`, `δv = v̂ - v` and `q` linearised at the navigation solution,
 //!
 //! ```text
@@ -125,6 +125,7 @@ impl Bias {
     }
 
     /// Whether the model adds a state.
+    #[inline]
     pub fn has_state(&self) -> bool {
         !matches!(self, Bias::None)
     }
@@ -375,6 +376,8 @@ pub fn block(s: &dyn AidingSensor) -> Block {
 /// One linearised scalar measurement `m = q(nav) - y ≈ core·[δh, δv] + own·x_block + v`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
+    /// The predicted quantity `q(nav)` (the measurement of a reading `y` is `q - y`).
+    pub q: f64,
     /// Coefficients on the navigator's `δh`, `δv`.
     pub core: [f64; 2],
     /// Coefficients on the sensor's own block, in [`block`]'s order.
@@ -384,8 +387,10 @@ pub struct Row {
 }
 
 /// The measurement row of `s` at the navigation solution `nav`.
+#[inline]
 pub fn row(s: &dyn AidingSensor, nav: &Kinematics) -> Row {
     let c = s.common();
+    let q = s.quantity(nav);
     let mut own = [0.0; 2];
     let mut k = 0;
     if c.bias.has_state() {
@@ -393,18 +398,14 @@ pub fn row(s: &dyn AidingSensor, nav: &Kinematics) -> Row {
         k += 1;
     }
     if c.scale_sigma.is_some() {
-        own[k] = -s.quantity(nav);
+        own[k] = -q;
     }
     Row {
+        q,
         core: s.jacobian(nav),
         own,
         r: c.noise_sigma * c.noise_sigma,
     }
-}
-
-/// The filter's measurement `m = q(nav) - y` from a reading `y`.
-pub fn measurement(s: &dyn AidingSensor, nav: &Kinematics, reading: f64) -> f64 {
-    s.quantity(nav) - reading
 }
 
 /// A sensor's simulated run on the filter epochs `t_j = j Δt`, `j = 0..=J`.
@@ -421,6 +422,7 @@ pub struct Track {
 
 impl Track {
     /// The true error states at epoch `j`.
+    #[inline]
     pub fn states_at(&self, j: usize) -> &[f64] {
         &self.states[j * self.len..(j + 1) * self.len]
     }
@@ -487,13 +489,16 @@ pub fn simulate<R: Rng + ?Sized, Q: Rng + ?Sized>(
         len,
     };
     let mut spiked = vec![false; c.faults.len()];
+    // The exact step `b ← φ b + √q_d n` of `ScalarProcess::step`, its constants computed once.
+    let step = match &process {
+        BiasProcess::GaussMarkov(p) => Some((p.phi(dt), p.qd(dt).sqrt())),
+        BiasProcess::RandomWalk(p) => Some((p.phi(dt), p.qd(dt).sqrt())),
+        BiasProcess::None | BiasProcess::Constant => None,
+    };
     for j in 0..=epochs {
-        if j > 0 {
-            bias = match &process {
-                BiasProcess::GaussMarkov(p) => p.step(bias, dt, rng),
-                BiasProcess::RandomWalk(p) => p.step(bias, dt, rng),
-                BiasProcess::None | BiasProcess::Constant => bias,
-            };
+        if let Some((phi, sq)) = step.filter(|_| j > 0) {
+            // `white(1, ·)` is one standard normal draw, exactly.
+            bias = phi * bias + sq * white(1.0, rng);
         }
         if c.bias.has_state() {
             track.states.push(bias);

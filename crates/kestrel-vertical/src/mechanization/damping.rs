@@ -64,6 +64,7 @@ impl Navigator for LoopNavigator<'_> {
         }
         self.applied[0] *= self.decay;
     }
+    #[inline]
     fn kinematics(&self, t: f64) -> Kinematics {
         Kinematics {
             t,
@@ -71,15 +72,18 @@ impl Navigator for LoopNavigator<'_> {
             v: self.lp.channel.v,
         }
     }
+    #[inline]
     fn operating_point(&self, dh: f64) -> f64 {
         match self.linearise {
             Linearisation::Navigation => self.lp.channel.h,
             Linearisation::Estimate => self.lp.channel.h - dh,
         }
     }
+    #[inline]
     fn resets(&self) -> &[usize] {
         &self.resets
     }
+    #[inline]
     fn feedback(&mut self, x: &[f64]) {
         self.lp.correct(x[0], x[1], x[2]);
         if let Some(i) = self.block.bias {
@@ -89,12 +93,14 @@ impl Navigator for LoopNavigator<'_> {
             self.applied[1] += x[i];
         }
     }
+    #[inline]
     fn end_epoch(&mut self, j: usize) {
         if let Some(y) = self.input.readings[j] {
             let [b_c, s_c] = self.applied;
             self.lp.baro(y - b_c - s_c * self.lp.channel.h);
         }
     }
+    #[inline]
     fn true_errors(&self, j: usize, truth: &Kinematics, out: &mut [f64]) {
         out[0] = self.lp.channel.h - truth.h;
         out[1] = self.lp.channel.v - truth.v;

@@ -20,6 +20,7 @@ impl Navigator for FreeInertial {
             self.ins.step(fi, 0.0, 0.0, dt);
         }
     }
+    #[inline]
     fn kinematics(&self, t: f64) -> Kinematics {
         Kinematics {
             t,
@@ -27,18 +28,23 @@ impl Navigator for FreeInertial {
             v: self.ins.v,
         }
     }
+    #[inline]
     fn operating_point(&self, _: f64) -> f64 {
         // Φ does not depend on h (F1 = 0): any point gives the same step.
         0.0
     }
+    #[inline]
     fn resets(&self) -> &[usize] {
         &[0, 1]
     }
+    #[inline]
     fn feedback(&mut self, x: &[f64]) {
         self.ins.h -= x[0];
         self.ins.v -= x[1];
     }
+    #[inline]
     fn end_epoch(&mut self, _: usize) {}
+    #[inline]
     fn true_errors(&self, _: usize, truth: &Kinematics, out: &mut [f64]) {
         out[0] = self.ins.h - truth.h;
         out[1] = self.ins.v - truth.v;
