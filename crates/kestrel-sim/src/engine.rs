@@ -39,6 +39,15 @@ pub enum SimError<E: std::error::Error> {
         /// The experiment's error.
         source: E,
     },
+    /// A run's record is incomplete or was written outside the layout (an experiment's bug,
+    /// reported instead of folding a silent NaN or a misplaced value).
+    #[error("run {run}: {source}")]
+    Record {
+        /// The run index.
+        run: usize,
+        /// What is wrong.
+        source: crate::record::RecordError,
+    },
     /// Bad settings.
     #[error("invalid Monte Carlo settings: {0}")]
     Settings(&'static str),
@@ -65,7 +74,9 @@ fn fold<E: std::error::Error>(
 /// # Errors
 ///
 /// [`SimError::Settings`] for zero runs, [`SimError::ThreadPool`] if the pool cannot be built,
-/// [`SimError::Run`] with the first failed run in run order.
+/// [`SimError::Run`] with the first failed run in run order, [`SimError::Record`] for the
+/// first run (in run order) whose record has an unwritten or non-finite error value or a
+/// write outside the layout ([`RunRecord::check`]).
 ///
 /// ```
 /// use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank, Settings, run};
@@ -129,8 +140,10 @@ pub fn run<X: Experiment>(
                         },
                         &mut rec,
                     )
-                    .map(|_| rec)
-                    .map_err(|source| SimError::Run { run, source })
+                    .map_err(|source| SimError::Run { run, source })?;
+                rec.check(&layout)
+                    .map_err(|source| SimError::Record { run, source })?;
+                Ok(rec)
             })
             .collect()
     };
@@ -236,6 +249,46 @@ mod tests {
                     other => panic!("{fail:?}: expected a run error, got {other:?}"),
                 }
             }
+        }
+    }
+
+    /// A toy that forgets epoch 1 of run 3, or writes to a variant that does not exist.
+    struct Sloppy {
+        misindex: bool,
+    }
+
+    impl Experiment for Sloppy {
+        type Error = ToyError;
+        fn layout(&self) -> Layout {
+            Toy { fail: vec![] }.layout()
+        }
+        fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), ToyError> {
+            out.set(0, 0, 0, 1.0, 1.0);
+            if seeds.run != 3 {
+                out.set(0, 0, 1, 1.0, 1.0);
+            }
+            if self.misindex && seeds.run == 2 {
+                out.set(1, 0, 0, 1.0, 1.0);
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn an_unwritten_or_misplaced_value_fails_its_run() {
+        match run(&Sloppy { misindex: false }, &settings(10, 2), |_, _| {}) {
+            Err(SimError::Record {
+                run: 3,
+                source: crate::record::RecordError::NotWritten { epoch: 1, .. },
+            }) => {}
+            other => panic!("expected run 3's unwritten epoch 1, got {other:?}"),
+        }
+        match run(&Sloppy { misindex: true }, &settings(10, 1), |_, _| {}) {
+            Err(SimError::Record {
+                run: 2,
+                source: crate::record::RecordError::OutOfLayout { variant: 1, .. },
+            }) => {}
+            other => panic!("expected run 2's write to variant 1, got {other:?}"),
         }
     }
 

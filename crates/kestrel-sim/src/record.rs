@@ -51,6 +51,41 @@ pub struct RunRecord {
     pub nis: Vec<f64>,
     /// `[variant][statistic]` per-run scalars (NaN where none).
     pub run_stat: Vec<f64>,
+    /// The first write outside the layout, `(what, variant, index, epoch)`: it is not made,
+    /// and the engine reports the run as failed ([`RunRecord::check`]).
+    misindexed: Option<(&'static str, usize, usize, usize)>,
+}
+
+/// What is wrong with a run's record ([`RunRecord::check`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RecordError {
+    /// A value was written outside the layout (a wrong variant, channel, statistic or epoch
+    /// index); the write was not made.
+    #[error("{what} written outside the layout: variant {variant}, index {index}, epoch {epoch}")]
+    OutOfLayout {
+        /// `error`, `nees`, `nis` or `run statistic`.
+        what: &'static str,
+        /// The variant index given.
+        variant: usize,
+        /// The channel or statistic index given.
+        index: usize,
+        /// The epoch given.
+        epoch: usize,
+    },
+    /// An error value was never written, or written as NaN or infinite.
+    #[error(
+        "the {channel} error of {variant} at epoch {epoch} is {value} (unwritten, or not finite)"
+    )]
+    NotWritten {
+        /// The variant.
+        variant: String,
+        /// The channel.
+        channel: String,
+        /// The epoch.
+        epoch: usize,
+        /// The value found.
+        value: f64,
+    },
 }
 
 impl RunRecord {
@@ -70,34 +105,83 @@ impl RunRecord {
             nees: vec![f64::NAN; v * e],
             nis: vec![f64::NAN; v * e],
             run_stat: vec![f64::NAN; v * layout.run_stats.len()],
+            misindexed: None,
         }
     }
-    #[inline]
-    fn idx(&self, variant: usize, channel: usize, epoch: usize) -> usize {
-        debug_assert!(variant < self.variants && channel < self.channels && epoch < self.epochs);
-        (variant * self.channels + channel) * self.epochs + epoch
+
+    /// Checks the record after a run: no write outside the layout, and every error value
+    /// (every variant, channel and epoch) written and finite. Variances, NEES, NIS and run
+    /// statistics may stay NaN (a variant without a filter, an epoch without an update).
+    ///
+    /// # Errors
+    ///
+    /// The first [`RecordError`] found.
+    pub fn check(&self, layout: &Layout) -> Result<(), RecordError> {
+        if let Some((what, variant, index, epoch)) = self.misindexed {
+            return Err(RecordError::OutOfLayout {
+                what,
+                variant,
+                index,
+                epoch,
+            });
+        }
+        for (i, e) in self.error.iter().enumerate() {
+            if !e.is_finite() {
+                let (ve, epoch) = (i / self.epochs, i % self.epochs);
+                let (v, c) = (ve / self.channels, ve % self.channels);
+                return Err(RecordError::NotWritten {
+                    variant: layout.variants.get(v).cloned().unwrap_or_default(),
+                    channel: layout
+                        .channels
+                        .get(c)
+                        .map(|c| c.name.clone())
+                        .unwrap_or_default(),
+                    epoch,
+                    value: *e,
+                });
+            }
+        }
+        Ok(())
     }
-    /// Records an error and its predicted variance.
+
+    #[inline]
+    fn refuse(&mut self, what: &'static str, variant: usize, index: usize, epoch: usize) {
+        self.misindexed.get_or_insert((what, variant, index, epoch));
+    }
+    /// Records an error and its predicted variance (a write outside the layout is refused
+    /// and reported by [`RunRecord::check`]).
     #[inline]
     pub fn set(&mut self, variant: usize, channel: usize, epoch: usize, error: f64, variance: f64) {
-        let i = self.idx(variant, channel, epoch);
+        if variant >= self.variants || channel >= self.channels || epoch >= self.epochs {
+            return self.refuse("error", variant, channel, epoch);
+        }
+        let i = (variant * self.channels + channel) * self.epochs + epoch;
         self.error[i] = error;
         self.variance[i] = variance;
     }
     /// Records a NEES value.
     #[inline]
     pub fn set_nees(&mut self, variant: usize, epoch: usize, nees: f64) {
+        if variant >= self.variants || epoch >= self.epochs {
+            return self.refuse("nees", variant, 0, epoch);
+        }
         self.nees[variant * self.epochs + epoch] = nees;
     }
     /// Records the NIS of an update at an epoch.
     #[inline]
     pub fn set_nis(&mut self, variant: usize, epoch: usize, nis: f64) {
+        if variant >= self.variants || epoch >= self.epochs {
+            return self.refuse("nis", variant, 0, epoch);
+        }
         self.nis[variant * self.epochs + epoch] = nis;
     }
     /// Records per-run statistic `stat` (an index into `Layout::run_stats`) of a variant.
     #[inline]
     pub fn set_run_stat(&mut self, variant: usize, stat: usize, value: f64) {
         let n = self.run_stat.len() / self.variants.max(1);
+        if variant >= self.variants || stat >= n {
+            return self.refuse("run statistic", variant, stat, 0);
+        }
         self.run_stat[variant * n + stat] = value;
     }
     /// Dimensions `(variants, channels, epochs)`.
