@@ -66,3 +66,51 @@ fn an_out_of_range_trajectory_is_an_error_not_a_panic() {
         Err(kestrel::vertical::experiment::RunError::NoSuchTrajectory { index, count }) if index == n && count == n
     ));
 }
+
+/// The declared variants of `scenarios/radar.toml`, analysed on their assembled models: the
+/// structural facts of the radar altimeter.
+#[test]
+fn declared_variants_are_analysed_with_their_state_names() {
+    use kestrel::vertical::observability::variant_reports;
+    let r = Scenario::from_toml(include_str!("../../scenarios/radar.toml"))
+        .unwrap()
+        .resolve()
+        .unwrap();
+    let reps = variant_reports(&r, &[0.0, 1000.0], 60.0).unwrap();
+    assert_eq!(reps.len(), 4);
+    let conv = &reps[0];
+    assert_eq!(conv.variant, "conventional-radar");
+    assert_eq!(
+        conv.states,
+        [
+            "δh",
+            "δv",
+            "baro.bias",
+            "baro.scale",
+            "radar.bias",
+            "radar.scale"
+        ]
+    );
+    // At h = 0 (and terrain 0 at t = 0) both scale factors multiply a zero quantity: their
+    // columns of H vanish and they are exactly the unobservable states; at 1000 m the model
+    // is observable.
+    assert_eq!(conv.at_heights[0].report.report.rank, 4);
+    assert_eq!(
+        conv.at_heights[0].report.unobservable,
+        ["baro.scale", "radar.scale"]
+    );
+    assert_eq!(conv.at_heights[1].report.report.rank, 6);
+    // Along trajectory II, the 120-180 s window is spent above 1500 m over the terrain: the
+    // radar delivers nothing, its bias gains no information and its posterior sigma is its
+    // prior (0.5 m; its Gauss-Markov process noise is not in the information), to rounding.
+    let t2 = &conv.along[1];
+    assert_eq!(t2.trajectory, "trajectory-2");
+    let w = t2.windows.iter().find(|w| w.start == 120.0).unwrap();
+    let sigma = w.window.posterior_sigma[4];
+    assert!(
+        (sigma - 0.5).abs() < 1e-9,
+        "radar.bias posterior sigma {sigma}"
+    );
+    // In the 0-60 s window at 1000 m it reads every epoch and its bias is better known.
+    assert!(t2.windows[0].window.posterior_sigma[4] < 0.49);
+}

@@ -429,11 +429,7 @@ impl VerticalExperiment {
                 let at = nav.kinematics(t);
                 let row = aiding::row(sensor, &at);
                 let mut h = SMatrix::<f64, 1, N>::zeros();
-                h[0] = row.core[0];
-                h[1] = row.core[1];
-                for k in 0..b.len {
-                    h[b.offset + k] = row.own[k];
-                }
+                b.fill(&row, h.as_mut_slice());
                 let z = row.q - y;
                 let o = kf
                     .update(

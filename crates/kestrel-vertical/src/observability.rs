@@ -1,4 +1,5 @@
-//! Observability of the paper's two filters: at fixed heights and along trajectories I–III.
+//! Observability of the paper's two filters at fixed heights and along trajectories I–III,
+//! and of every variant a scenario declares (its assembled model, with its state names).
 //!
 //! Configurations: the conventional filter with baro + GPS (eq. 3–5), with GPS only, and the
 //! proposed filter with GPS (eq. 7–8). States are scaled by their initial sigmas (table 1).
@@ -118,6 +119,57 @@ pub struct Report {
     pub along: Vec<AlongTrajectory>,
     /// Window length, s.
     pub window: f64,
+    /// The scenario's declared variants ([`variant_reports`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub variants: Vec<VariantReport>,
+}
+
+/// One declared variant's assembled model at one height.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantAtHeight {
+    /// Height, m.
+    pub height: f64,
+    /// The LTI analysis, with state and sensor names.
+    pub report: system::LtiReport,
+}
+
+/// One window of a declared variant along a trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantWindow {
+    /// Start, s.
+    pub start: f64,
+    /// End, s.
+    pub end: f64,
+    /// The window's Gramian and posterior sigmas.
+    pub window: system::Window,
+}
+
+/// One declared variant along one trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantAlong {
+    /// Trajectory.
+    pub trajectory: String,
+    /// Windows.
+    pub windows: Vec<VariantWindow>,
+}
+
+/// The observability of one declared variant's assembled model: at fixed heights (LTI, every
+/// measured sensor's row at that height, level flight, `t = 0`) and along each trajectory
+/// (the filter's steps at the true height, each sensor's row at the epochs where it delivers
+/// a reading: its rate, validity region and outages), states scaled by their prior sigmas (1
+/// for a state with a zero prior variance).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantReport {
+    /// The variant.
+    pub variant: String,
+    /// Its state names.
+    pub states: Vec<String>,
+    /// The sensors it measures.
+    pub sensors: Vec<String>,
+    /// At the heights asked for.
+    pub at_heights: Vec<VariantAtHeight>,
+    /// Along the trajectories.
+    pub along: Vec<VariantAlong>,
 }
 
 fn diag(v: &[f64]) -> Mat<f64> {
@@ -344,6 +396,141 @@ pub fn report(r: &Resolved, heights: &[f64], window: f64) -> Result<Report, Anal
         at_heights,
         along: al,
         window,
+        variants: variant_reports(r, heights, window)?,
+    })
+}
+
+/// [`VariantReport`]s of the scenario's declared variants with a filter, in order.
+///
+/// # Errors
+///
+/// [`AnalysisError`] from the analyses, or [`AnalysisError::InvalidParameter`] naming
+/// `trajectory` or `sensor` if a trajectory's truth or a sensor's schedule cannot be built
+/// (which the scenario's validation already refuses).
+pub fn variant_reports(
+    r: &Resolved,
+    heights: &[f64],
+    window: f64,
+) -> Result<Vec<VariantReport>, AnalysisError> {
+    let mut out = Vec::new();
+    for v in r.variants.iter().filter(|v| v.preset.is_none()) {
+        let Some(m) = &v.model else { continue };
+        let n = m.len();
+        out.push(crate::mechanization::with_states!(
+            n,
+            |N| variant_report::<N>(r, v, m, heights, window),
+            Err(AnalysisError::InvalidParameter {
+                name: "states",
+                reason: "more states than the compiled filter sizes",
+            })
+        )?);
+    }
+    Ok(out)
+}
+
+fn variant_report<const N: usize>(
+    r: &Resolved,
+    v: &crate::variant::ResolvedVariant,
+    m: &crate::mechanization::Assembled,
+    heights: &[f64],
+    window: f64,
+) -> Result<VariantReport, AnalysisError> {
+    use kestrel_ins::aiding::{self, Kinematics};
+    let model = crate::mechanization::Fixed::<N>(m);
+    let names: Vec<&str> = m.names.iter().map(|s| s.as_str()).collect();
+    let scales: Vec<f64> =
+        m.p0.iter()
+            .map(|p| if *p > 0.0 { p.sqrt() } else { 1.0 })
+            .collect();
+    let rows = |at: &Kinematics, delivered: &dyn Fn(usize) -> bool| -> Vec<Sensor> {
+        m.measured
+            .iter()
+            .filter(|b| delivered(b.sensor))
+            .map(|b| {
+                let s = &*r.sensors[b.sensor];
+                let row = aiding::row(s, at);
+                let mut h = vec![0.0; N];
+                b.fill(&row, &mut h);
+                Sensor {
+                    name: s.name().to_string(),
+                    h: Mat::from_fn(1, N, |_, j| h[j]),
+                    r: Mat::from_fn(1, 1, |_, _| row.r),
+                }
+            })
+            .collect()
+    };
+    let mut at_heights = Vec::new();
+    for &h in heights {
+        let at = Kinematics { t: 0.0, h, v: 0.0 };
+        let report = system::lti(&model, &h, &rows(&at, &|_| true), &names, &scales, 1e-3)?;
+        at_heights.push(VariantAtHeight { height: h, report });
+    }
+    let bad = |name| AnalysisError::InvalidParameter {
+        name,
+        reason: "refused by the scenario's validation",
+    };
+    let bdt = r.baro_dt();
+    let per_window = ((window / bdt).round() as usize).max(1);
+    let mut along = Vec::new();
+    for i in 0..r.trajectories.len() {
+        let x = crate::experiment::VerticalExperiment::new(r, i).map_err(|_| bad("trajectory"))?;
+        let truth = |j: usize| Kinematics {
+            t: j as f64 * bdt,
+            h: x.truth.h[j * r.ins_per_baro],
+            v: x.truth.v[j * r.ins_per_baro],
+        };
+        // Which readings are delivered depends on the truth, the schedule and the outages
+        // only: a noiseless run of each sensor says.
+        let mut tracks = Vec::new();
+        for b in &m.measured {
+            let seeds = kestrel_sim::SeedBank { master: 0, run: 0 };
+            let (mut init, mut rng) = (seeds.rng(0), seeds.rng(1));
+            let s = r.sensors[b.sensor].noiseless();
+            let t = aiding::simulate(&*s, bdt, r.baro_epochs, truth, &mut init, &mut rng)
+                .map_err(|_| bad("sensor"))?;
+            tracks.push((b.sensor, t));
+        }
+        let epochs: Vec<system::Epoch<f64>> = (0..r.baro_epochs)
+            .map(|j| {
+                let at = truth(j);
+                let delivered = |k: usize| {
+                    tracks
+                        .iter()
+                        .any(|(s, t)| *s == k && t.readings[j].is_some())
+                };
+                system::Epoch {
+                    op: at.h,
+                    dt: bdt,
+                    sensors: rows(&at, &delivered),
+                }
+            })
+            .collect();
+        let rep = system::along(
+            &model, &VanLoan, &epochs, &names, &scales, per_window, false,
+        )?;
+        along.push(VariantAlong {
+            trajectory: x.trajectory.name.clone(),
+            windows: rep
+                .windows
+                .into_iter()
+                .map(|w| VariantWindow {
+                    start: w.first as f64 * bdt,
+                    end: (w.first + w.epochs) as f64 * bdt,
+                    window: w,
+                })
+                .collect(),
+        });
+    }
+    Ok(VariantReport {
+        variant: v.id().to_string(),
+        states: m.names.clone(),
+        sensors: v
+            .sensors
+            .iter()
+            .map(|&k| r.sensors[k].name().to_string())
+            .collect(),
+        at_heights,
+        along,
     })
 }
 
@@ -413,6 +600,62 @@ pub fn text(rep: &Report) -> String {
                 ps.join(" "),
                 fmt_dir(&w.gramian.weakest_direction, &t.states)
             ));
+        }
+    }
+    if !rep.variants.is_empty() {
+        s.push_str(
+            "\nDeclared variants (assembled models; states scaled by their prior sigmas):\n",
+        );
+    }
+    for v in &rep.variants {
+        let names: Vec<&str> = v.states.iter().map(|x| x.as_str()).collect();
+        s.push_str(&format!(
+            "\n{}: states {}; measures {}\n",
+            v.variant,
+            names.join(" "),
+            v.sensors.join(", ")
+        ));
+        s.push_str(&format!(
+            "{:>7} {:>5} {:>10}  {:<28} {}\n",
+            "h [m]", "rank", "condition", "unobservable", "weakest direction"
+        ));
+        for a in &v.at_heights {
+            s.push_str(&format!(
+                "{:>7.0} {:>5} {:>10.2e}  {:<28} {}\n",
+                a.height,
+                a.report.report.rank,
+                a.report.report.condition,
+                if a.report.unobservable.is_empty() {
+                    "-".to_string()
+                } else {
+                    a.report.unobservable.join(" ")
+                },
+                fmt_dir(&a.report.report.weakest_direction, &names)
+            ));
+        }
+        for t in &v.along {
+            s.push_str(&format!(
+                "  along {} ({} s windows): window [s], condition, posterior σ ({}), weakest direction\n",
+                t.trajectory,
+                rep.window,
+                names.join(" ")
+            ));
+            for w in &t.windows {
+                let ps: Vec<String> = w
+                    .window
+                    .posterior_sigma
+                    .iter()
+                    .map(|x| format!("{x:.3}"))
+                    .collect();
+                s.push_str(&format!(
+                    "  {:>5.0}-{:<6.0} {:>10.2e}  {}  {}\n",
+                    w.start,
+                    w.end,
+                    w.window.gramian.condition,
+                    ps.join(" "),
+                    fmt_dir(&w.window.gramian.weakest_direction, &names)
+                ));
+            }
         }
     }
     s

@@ -25,8 +25,8 @@
 //! Each block's driven states have their own noise input, so the noise inputs number at most
 //! the states: `G` is stored `N × N` (unused columns zero, `Q_c` zero there).
 
-use kestrel_core::{CoreError, SpectralDensity};
-use kestrel_ins::aiding::{self, AidingSensor};
+use kestrel_core::{ContinuousModel, CoreError, SpectralDensity};
+use kestrel_ins::aiding::{self, AidingSensor, Row};
 use kestrel_ins::constants::SCHULER_W2;
 use kestrel_ins::gains::LoopGains;
 use kestrel_ins::proposed::AffineStep;
@@ -306,5 +306,34 @@ impl Assembled {
     /// `(F(h), G, Q_c)` as dense matrices, for analysis.
     pub fn continuous(&self, h: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
         (&self.f0 + &self.f1 * h, self.g.clone(), self.q.clone())
+    }
+}
+
+impl BlockAt {
+    /// Writes the measurement row `row` of this block's sensor into `h` (the assembled
+    /// state's row): the core part on `δh`, `δv`, the sensor's own part on its block.
+    #[inline]
+    pub fn fill(&self, row: &Row, h: &mut [f64]) {
+        h[0] = row.core[0];
+        h[1] = row.core[1];
+        h[self.offset..self.offset + self.len].copy_from_slice(&row.own[..self.len]);
+    }
+}
+
+/// An [`Assembled`] model in the compiled size `N`, as a [`ContinuousModel`] of the height
+/// (`F(h) = F0 + h F1`), for the analyses that take one (`kestrel_analysis::system`).
+#[derive(Debug, Clone, Copy)]
+pub struct Fixed<'a, const N: usize>(pub &'a Assembled);
+
+impl<const N: usize> ContinuousModel<f64, N, N> for Fixed<'_, N> {
+    type Op = f64;
+    fn f(&self, h: &f64) -> SMatrix<f64, N, N> {
+        fixed::<N>(&self.0.f0) + fixed::<N>(&self.0.f1) * *h
+    }
+    fn g(&self, _: &f64) -> SMatrix<f64, N, N> {
+        fixed::<N>(&self.0.g)
+    }
+    fn qc(&self, _: &f64) -> SpectralDensity<f64, N> {
+        SpectralDensity::Diagonal(SVector::<f64, N>::from_fn(|i, _| self.0.q[i]))
     }
 }

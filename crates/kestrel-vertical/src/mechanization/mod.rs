@@ -22,7 +22,7 @@ mod assembly;
 mod damping;
 mod inertial;
 
-pub use assembly::{Assembled, BlockAt, CorePrior};
+pub use assembly::{Assembled, BlockAt, CorePrior, Fixed};
 pub use damping::LoopNavigator;
 pub use inertial::FreeInertial;
 
