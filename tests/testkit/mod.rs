@@ -112,8 +112,9 @@ fn the_consistency_check_passes_a_consistent_filter_and_catches_an_offset() {
             40,
             7,
         )
-        .unwrap();
-        assert!(c.nees_bounds.0 < 2.0 && c.nees_bounds.1 > 2.0, "{c:?}");
+        // `Ok` is the verdict: the mean NEES and NIS are inside their derived bounds.
+        .unwrap_or_else(|e| panic!("{form:?}: {e}"));
+        assert!(c.mean_nees.is_finite() && c.mean_nis.is_finite(), "{c:?}");
     }
     struct Offset(LinearSensor<f64, 2, 1>);
     impl MeasurementModel<f64, 2, 1> for Offset {

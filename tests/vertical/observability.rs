@@ -105,7 +105,11 @@ fn declared_variants_are_analysed_with_their_state_names() {
     // prior (0.5 m; its Gauss-Markov process noise is not in the information), to rounding.
     let t2 = &conv.along[1];
     assert_eq!(t2.trajectory, "trajectory-2");
-    let w = t2.windows.iter().find(|w| (w.start - 120.0).abs() < 1e-6).unwrap();
+    let w = t2
+        .windows
+        .iter()
+        .find(|w| (w.start - 120.0).abs() < 1e-6)
+        .unwrap();
     let sigma = w.window.posterior_sigma[4];
     assert!(
         (sigma - 0.5).abs() < 1e-9,

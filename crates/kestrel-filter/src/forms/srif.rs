@@ -281,15 +281,13 @@ fn triangularise<T: Scalar, const N: usize>(
         // v = x - α e_0; H = I - v v^T / (norm (norm + |x0|)) (v^T v = 2 norm (norm + |x0|)).
         let v0 = x0 - alpha;
         let beta = T::one() / (norm * (norm + Float::abs(x0)));
-        for k in j..N {
+        // Column j itself becomes (α, 0, …) below; the reflection acts on the columns after it.
+        for k in j + 1..N {
             let mut dot = v0 * a[(j, k)];
             for i in j + 1..N {
                 dot += a[(i, j)] * a[(i, k)];
             }
             let f = beta * dot;
-            if k == j {
-                continue;
-            }
             a[(j, k)] -= f * v0;
             for i in j + 1..N {
                 let vi = a[(i, j)];
