@@ -29,7 +29,7 @@ pub use inertial::FreeInertial;
 use kestrel_ins::aiding::Kinematics;
 
 /// The largest assembled state the filters are compiled for.
-pub const MAX_STATES: usize = 10;
+pub const MAX_STATES: usize = 8;
 
 /// Runs `$body` with the const `$N` bound to the runtime dimension `$n` (one of the compiled
 /// sizes `2..=MAX_STATES`), or evaluates `$none` for any other.
@@ -64,14 +64,6 @@ macro_rules! with_states {
             }
             8 => {
                 const $N: usize = 8;
-                $body
-            }
-            9 => {
-                const $N: usize = 9;
-                $body
-            }
-            10 => {
-                const $N: usize = 10;
                 $body
             }
             _ => $none,
