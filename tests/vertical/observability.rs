@@ -76,7 +76,7 @@ fn declared_variants_are_analysed_with_their_state_names() {
         .unwrap()
         .resolve()
         .unwrap();
-    let reps = variant_reports(&r, &[0.0, 1000.0], 60.0).unwrap();
+    let reps = variant_reports(&r, &[0.0, 1000.0], 60.0, false).unwrap();
     assert_eq!(reps.len(), 4);
     let conv = &reps[0];
     assert_eq!(conv.variant, "conventional-radar");
@@ -117,4 +117,40 @@ fn declared_variants_are_analysed_with_their_state_names() {
     );
     // In the 0-60 s window at 1000 m it reads every epoch and its bias is better known.
     assert!(t2.windows[0].window.posterior_sigma[4] < 0.49);
+}
+
+/// Cumulative windows: the information `W_k` only grows (in the Loewner order), so every
+/// state's posterior sigma `sqrt(diag((P0^-1 + W_k)^-1))` never increases from one window to
+/// the next, to the rounding of the inverse (relative 1e-9 is far above it for these
+/// condition numbers, 1e7 at most: κ ε ≈ 2e-9 on the variance, 1e-9 on the sigma).
+#[test]
+fn cumulative_windows_only_add_information() {
+    use kestrel::vertical::observability::variant_reports;
+    let r = Scenario::from_toml(include_str!("../../scenarios/radar.toml"))
+        .unwrap()
+        .resolve()
+        .unwrap();
+    let reps = variant_reports(&r, &[1000.0], 60.0, true).unwrap();
+    for v in &reps {
+        for t in &v.along {
+            assert!(t.windows.iter().all(|w| w.start.abs() < 1e-12));
+            for pair in t.windows.windows(2) {
+                for (i, (a, b)) in pair[0]
+                    .window
+                    .posterior_sigma
+                    .iter()
+                    .zip(&pair[1].window.posterior_sigma)
+                    .enumerate()
+                {
+                    assert!(
+                        *b <= a * (1.0 + 1e-9),
+                        "{} on {}: {} rose from {a} to {b}",
+                        v.variant,
+                        t.trajectory,
+                        v.states[i]
+                    );
+                }
+            }
+        }
+    }
 }

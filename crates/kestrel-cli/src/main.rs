@@ -96,7 +96,8 @@ enum Command {
         #[arg(long, allow_hyphen_values = true, value_delimiter = ',')]
         poles: Option<Vec<String>>,
     },
-    /// Observability of the paper's filters at fixed heights and along the trajectories.
+    /// Observability of the paper's filters at fixed heights and along the trajectories, and of
+    /// every variant the scenario declares.
     Observability {
         /// Scenario (default: the embedded paper scenario).
         #[arg(long)]
@@ -112,6 +113,9 @@ enum Command {
         /// Window length along trajectories, s.
         #[arg(long, default_value_t = 60.0)]
         window: f64,
+        /// The declared variants' windows accumulate the information from t = 0.
+        #[arg(long)]
+        cumulative: bool,
         /// Also write observability.json, observability.txt and figures into this directory
         /// (the same rules as `reproduce --out`).
         #[arg(long)]
@@ -336,10 +340,11 @@ fn observability(
     scenario: Option<PathBuf>,
     heights: &[f64],
     window: f64,
+    cumulative: bool,
     out: Option<PathBuf>,
     force: bool,
 ) -> Result<(), Failure> {
-    use kestrel_vertical::observability::{Config, report, text};
+    use kestrel_vertical::observability::{Config, report_with, text};
     let sc = match scenario {
         None => Scenario::paper(),
         Some(p) => read_scenario(&p)?,
@@ -358,7 +363,8 @@ fn observability(
     if let Some(dir) = &out {
         preflight(dir, force)?;
     }
-    let rep = report(&resolved, heights, window).map_err(|e| Failure::Usage(e.to_string()))?;
+    let rep = report_with(&resolved, heights, window, cumulative)
+        .map_err(|e| Failure::Usage(e.to_string()))?;
     let txt = text(&rep);
     emit(&txt)?;
     if let Some(dir) = out {
@@ -380,16 +386,29 @@ fn observability(
                 .iter()
                 .filter(|a| a.height.to_bits() == h.to_bits())
                 .collect();
-            let series: Vec<(&str, &[f64])> = at
-                .iter()
-                .map(|a| (a.config.id(), a.report.singular_values.as_slice()))
-                .collect();
-            let tol = at
+            // The paper's configurations, then the declared variants' assembled models at this
+            // height: (id, singular values, rank tolerance relative to the largest).
+            let rel = |sv: &[f64], tol: f64| tol / sv.first().copied().unwrap_or(1.0);
+            let mut reports: Vec<(&str, &[f64], f64)> = at
                 .iter()
                 .map(|a| {
-                    a.report.tolerance / a.report.singular_values.first().copied().unwrap_or(1.0)
+                    let sv = a.report.singular_values.as_slice();
+                    (a.config.id(), sv, rel(sv, a.report.tolerance))
                 })
-                .fold(0.0, f64::max);
+                .collect();
+            for v in &rep.variants {
+                for a in v
+                    .at_heights
+                    .iter()
+                    .filter(|a| a.height.to_bits() == h.to_bits())
+                {
+                    let sv = a.report.report.singular_values.as_slice();
+                    reports.push((v.variant.as_str(), sv, rel(sv, a.report.report.tolerance)));
+                }
+            }
+            let series: Vec<(&str, &[f64])> =
+                reports.iter().map(|(id, sv, _)| (*id, *sv)).collect();
+            let tol = reports.iter().map(|r| r.2).fold(0.0, f64::max);
             kestrel_sim::plot::spectrum(
                 staging.path(),
                 &format!("observability-singular-values-{h}m"),
@@ -428,6 +447,47 @@ fn observability(
             )
             .map_err(|e| Failure::Runtime(e.to_string()))?;
         }
+        // Each declared variant along each trajectory: what every window teaches about each
+        // state, as its posterior sigma over its prior sigma (1: nothing learned).
+        for v in &rep.variants {
+            for t in &v.along {
+                // Each bar spans the window's last `window` seconds (the window itself, or a
+                // cumulative window's latest increment).
+                let x: Vec<f64> = t.windows.iter().map(|w| w.end - window).collect();
+                let ys: Vec<Vec<f64>> = (0..v.states.len())
+                    .map(|i| {
+                        let prior = v.scales[i];
+                        t.windows
+                            .iter()
+                            .map(|w| w.window.posterior_sigma[i] / prior)
+                            .collect()
+                    })
+                    .collect();
+                let refs: Vec<(&str, &[f64], &[f64])> = v
+                    .states
+                    .iter()
+                    .zip(&ys)
+                    .map(|(n, y)| (n.as_str(), x.as_slice(), y.as_slice()))
+                    .collect();
+                kestrel_sim::plot::windows(
+                    staging.path(),
+                    &format!("observability-{}-{}", v.variant, t.trajectory),
+                    &format!(
+                        "{} on {}: posterior σ / prior σ per {window:.0} s window{}",
+                        v.variant,
+                        t.trajectory,
+                        if cumulative {
+                            " (cumulative from 0 s)"
+                        } else {
+                            ""
+                        }
+                    ),
+                    "posterior σ / prior σ",
+                    &refs,
+                )
+                .map_err(|e| Failure::Runtime(e.to_string()))?;
+            }
+        }
         let p = staging.commit().map_err(output_failure)?;
         note(&format!("observability report in {}", p.display()));
     }
@@ -450,9 +510,10 @@ fn main() -> ExitCode {
             scenario,
             heights,
             window,
+            cumulative,
             out,
             force,
-        } => observability(scenario, &heights, window, out, force),
+        } => observability(scenario, &heights, window, cumulative, out, force),
         Command::Scenario => emit(kestrel_vertical::scenario::PAPER_TOML),
         Command::Forms(o) => forms::forms(&o),
     };

@@ -164,6 +164,8 @@ pub struct VariantReport {
     pub variant: String,
     /// Its state names.
     pub states: Vec<String>,
+    /// The states' scales: their prior sigmas (1 for a zero prior variance).
+    pub scales: Vec<f64>,
     /// The sensors it measures.
     pub sensors: Vec<String>,
     /// At the heights asked for.
@@ -380,6 +382,20 @@ pub fn along(
 ///
 /// As [`at_height`] and [`along`].
 pub fn report(r: &Resolved, heights: &[f64], window: f64) -> Result<Report, AnalysisError> {
+    report_with(r, heights, window, false)
+}
+
+/// [`report`], the declared variants' windows accumulating from `t = 0` if `cumulative`.
+///
+/// # Errors
+///
+/// As [`report`].
+pub fn report_with(
+    r: &Resolved,
+    heights: &[f64],
+    window: f64,
+    cumulative: bool,
+) -> Result<Report, AnalysisError> {
     let mut at_heights = Vec::new();
     for &h in heights {
         for c in Config::ALL {
@@ -396,11 +412,12 @@ pub fn report(r: &Resolved, heights: &[f64], window: f64) -> Result<Report, Anal
         at_heights,
         along: al,
         window,
-        variants: variant_reports(r, heights, window)?,
+        variants: variant_reports(r, heights, window, cumulative)?,
     })
 }
 
-/// [`VariantReport`]s of the scenario's declared variants with a filter, in order.
+/// [`VariantReport`]s of the scenario's declared variants with a filter, in order; with
+/// `cumulative`, every window accumulates the information from `t = 0`.
 ///
 /// # Errors
 ///
@@ -411,6 +428,7 @@ pub fn variant_reports(
     r: &Resolved,
     heights: &[f64],
     window: f64,
+    cumulative: bool,
 ) -> Result<Vec<VariantReport>, AnalysisError> {
     let mut out = Vec::new();
     for v in r.variants.iter().filter(|v| v.preset.is_none()) {
@@ -418,7 +436,7 @@ pub fn variant_reports(
         let n = m.len();
         out.push(crate::mechanization::with_states!(
             n,
-            |N| variant_report::<N>(r, v, m, heights, window),
+            |N| variant_report::<N>(r, v, m, heights, window, cumulative),
             Err(AnalysisError::InvalidParameter {
                 name: "states",
                 reason: "more states than the compiled filter sizes",
@@ -434,6 +452,7 @@ fn variant_report<const N: usize>(
     m: &crate::mechanization::Assembled,
     heights: &[f64],
     window: f64,
+    cumulative: bool,
 ) -> Result<VariantReport, AnalysisError> {
     use kestrel_ins::aiding::{self, Kinematics};
     let model = crate::mechanization::Fixed::<N>(m);
@@ -506,7 +525,7 @@ fn variant_report<const N: usize>(
             })
             .collect();
         let rep = system::along(
-            &model, &VanLoan, &epochs, &names, &scales, per_window, false,
+            &model, &VanLoan, &epochs, &names, &scales, per_window, cumulative,
         )?;
         along.push(VariantAlong {
             trajectory: x.trajectory.name.clone(),
@@ -524,6 +543,7 @@ fn variant_report<const N: usize>(
     Ok(VariantReport {
         variant: v.id().to_string(),
         states: m.names.clone(),
+        scales,
         sensors: v
             .sensors
             .iter()
