@@ -351,20 +351,35 @@ impl VerticalExperiment {
         })
     }
 
-    /// The per-run statistics' names ([`SENSOR_STATS`] for every sensor a variant measures,
-    /// in the sensors' order) and, per sensor, the index of its first statistic.
-    pub fn run_stats(&self) -> (Vec<String>, Vec<Option<usize>>) {
+    /// The per-run statistics' names: [`SENSOR_STATS`] for every sensor a variant measures,
+    /// in the sensors' order.
+    pub fn run_stats(&self) -> Vec<String> {
         let r = &self.resolved;
-        let (mut names, mut first) = (Vec::new(), Vec::new());
-        for (k, s) in r.sensors.iter().enumerate() {
-            if r.variants.iter().any(|v| v.measures(k)) {
-                first.push(Some(names.len()));
-                names.extend(SENSOR_STATS.iter().map(|st| format!("{}_{st}", s.name())));
-            } else {
-                first.push(None);
-            }
-        }
-        (names, first)
+        r.sensors
+            .iter()
+            .zip(self.stat_first())
+            .filter(|(_, first)| first.is_some())
+            .flat_map(|(s, _)| {
+                SENSOR_STATS
+                    .iter()
+                    .map(move |st| format!("{}_{st}", s.name()))
+            })
+            .collect()
+    }
+
+    /// Per sensor, the index of its first statistic in [`VerticalExperiment::run_stats`] (none
+    /// if no variant measures it).
+    fn stat_first(&self) -> Vec<Option<usize>> {
+        let r = &self.resolved;
+        let mut next = 0;
+        (0..r.sensors.len())
+            .map(|k| {
+                r.variants.iter().any(|v| v.measures(k)).then(|| {
+                    next += SENSOR_STATS.len();
+                    next - SENSOR_STATS.len()
+                })
+            })
+            .collect()
     }
 
     /// Flies variant `v` (index `vi` in the layout) with a filter of the compiled size `N`.
@@ -587,13 +602,13 @@ impl Experiment for VerticalExperiment {
                 .iter()
                 .map(|v| usize::from(v.model.is_some() && v.measures(GPS)))
                 .collect(),
-            run_stats: self.run_stats().0,
+            run_stats: self.run_stats(),
         }
     }
 
     fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), RunError> {
         let s = self.sensors(seeds)?;
-        let (_, stats) = self.run_stats();
+        let stats = self.stat_first();
         for (vi, v) in self.resolved.variants.iter().enumerate() {
             self.run_variant(vi, v, &s, &stats, out)?;
         }

@@ -302,11 +302,6 @@ impl Assembled {
     pub fn prior<const N: usize>(&self) -> SMatrix<f64, N, N> {
         SMatrix::<f64, N, N>::from_diagonal(&SVector::<f64, N>::from_fn(|i, _| self.p0[i]))
     }
-
-    /// `(F(h), G, Q_c)` as dense matrices, for analysis.
-    pub fn continuous(&self, h: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
-        (&self.f0 + &self.f1 * h, self.g.clone(), self.q.clone())
-    }
 }
 
 impl BlockAt {
