@@ -59,8 +59,9 @@ fn the_jacobian_check_passes_a_right_h_and_catches_a_wrong_one() {
 #[test]
 fn every_form_agrees_on_the_papers_conventional_model() {
     let sc = kestrel::vertical::scenario::Scenario::paper();
-    let model = ConventionalModel::new(&sc.baro, &sc.accel);
-    let baro = BaroMeasurement::new(&sc.baro);
+    let paper = sc.resolve().unwrap().paper.unwrap();
+    let model = ConventionalModel::new(&paper.baro, &sc.accel);
+    let baro = BaroMeasurement::new(&paper.baro);
     let p0 =
         SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(625.0, 100.0, 100.0, 1e-4));
     let steps: Vec<Step<1>> = (0..200)

@@ -12,22 +12,24 @@ use kestrel::vertical::reproduce::{ReproduceError, simulate};
 use kestrel::vertical::scenario::{PAPER_TOML, ScenarioError};
 use proptest::prelude::*;
 
-/// Every numeric key of the default scenario, as (table, key); `trajectory` entries are
-/// array tables addressed by index.
+/// Every numeric key of the default scenario, as (table, key); array tables are addressed by
+/// index (`sensor[0]`, the baro, and `sensor[1]`, the GPS) and a table inside one by a dot.
 const KEYS: &[(&str, &str)] = &[
     ("run", "runs"),
     ("run", "seed"),
     ("run", "duration"),
     ("rates", "ins_hz"),
-    ("rates", "baro_hz"),
-    ("rates", "gps_hz"),
+    ("rates", "filter_hz"),
     ("loop", "time_constant"),
-    ("baro", "noise_sigma"),
-    ("baro", "bias_tau"),
-    ("baro", "bias_driving_sigma"),
-    ("baro", "bias_initial_sigma"),
-    ("baro", "scale_sigma"),
-    ("gps", "noise_sigma"),
+    ("sensor[0]", "noise_sigma"),
+    ("sensor[0]", "rate_hz"),
+    ("sensor[0].bias", "tau"),
+    ("sensor[0].bias", "driving_sigma"),
+    ("sensor[0].bias", "initial_sigma"),
+    ("sensor[0]", "scale_sigma"),
+    ("sensor[1]", "noise_sigma"),
+    ("sensor[1]", "rate_hz"),
+    ("sensor[1]", "first"),
     ("accel", "noise_sigma"),
     ("accel", "bias_sigma"),
     ("initial", "height_sigma"),
@@ -102,6 +104,22 @@ fn mutation() -> impl Strategy<Value = Mutation> {
     ]
 }
 
+/// The table at `path` of `doc` (`run`, `sensor[0]`, `sensor[0].bias`), if there is one.
+fn table_mut<'a>(doc: &'a mut toml::Table, path: &str) -> Option<&'a mut toml::Table> {
+    let mut t = doc;
+    for part in path.split('.') {
+        let v = match part.split_once('[') {
+            Some((name, index)) => {
+                let i: usize = index.trim_end_matches(']').parse().ok()?;
+                t.get_mut(name)?.as_array_mut()?.get_mut(i)?
+            }
+            None => t.get_mut(part)?,
+        };
+        t = v.as_table_mut()?;
+    }
+    Some(t)
+}
+
 /// The mutated scenario as bytes (the raw mutations may make it invalid UTF-8 or TOML).
 fn apply(mutations: &[Mutation]) -> Vec<u8> {
     let mut doc: toml::Table = PAPER_TOML.parse().expect("the default scenario parses");
@@ -111,13 +129,13 @@ fn apply(mutations: &[Mutation]) -> Vec<u8> {
         match m {
             Mutation::Set(k, v) => {
                 let (t, key) = KEYS[*k];
-                if let Some(table) = doc.get_mut(t).and_then(|t| t.as_table_mut()) {
+                if let Some(table) = table_mut(&mut doc, t) {
                     table.insert(key.into(), v.clone());
                 }
             }
             Mutation::Delete(k) => {
                 let (t, key) = KEYS[*k];
-                if let Some(table) = doc.get_mut(t).and_then(|t| t.as_table_mut()) {
+                if let Some(table) = table_mut(&mut doc, t) {
                     table.remove(key);
                 }
             }
@@ -296,11 +314,12 @@ fn benign_mutations_reach_the_simulation() {
 /// The cases the issue found, each as a regression.
 #[test]
 fn the_reported_hostile_scenarios_fail_by_name() {
+    let tiny_gps = super::sensors_with("gps", "noise_sigma", "1e-300");
     for text in [
         "[run]\nduration = 1e300\nwindows = [[0.0, 1.0]]\n",
         "[rates]\nins_hz = 1e30\n",
         "[run]\nduration = 1e12\nwindows = [[0.0, 1.0]]\n",
-        "[gps]\nnoise_sigma = 1e-300\n",
+        tiny_gps.as_str(),
         "[loop]\ngains = [1e100, 1e100, 1e100]\n",
         "[[trajectory]]\nname = \"x\"\nh0 = 0.0\nsegments = [{ duration = 10.0, accel = 1e300 }]\n",
         "[[trajectory]]\nname = \"x\"\nh0 = nan\n",

@@ -28,3 +28,25 @@ fn with_runs(sc: &Scenario, runs: usize) -> Resolved {
     )
     .unwrap()
 }
+
+/// The paper's two `[[sensor]]` tables as TOML, with `key = value` (TOML) set on the sensor
+/// named `name` (replacing or adding the key).
+fn sensors_with(name: &str, key: &str, value: &str) -> String {
+    use kestrel::vertical::sensors::SensorSpec;
+    let mut tables: Vec<toml::Table> = SensorSpec::paper()
+        .iter()
+        .map(|s| toml::Table::try_from(s).unwrap())
+        .collect();
+    let v: toml::Table = toml::from_str(&format!("v = {value}")).unwrap();
+    let t = tables
+        .iter_mut()
+        .find(|t| t["name"].as_str() == Some(name))
+        .unwrap();
+    t.insert(key.into(), v["v"].clone());
+    let mut doc = toml::Table::new();
+    doc.insert(
+        "sensor".into(),
+        toml::Value::Array(tables.into_iter().map(toml::Value::Table).collect()),
+    );
+    toml::to_string(&doc).unwrap()
+}

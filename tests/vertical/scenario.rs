@@ -1,17 +1,22 @@
 //! Scenario files: the shipped default parses and equals the built-in defaults; every bad
 //! input is a clear error naming the field.
 
+use kestrel::ins::sensors::{Barometer, Gps};
 use kestrel::vertical::scenario::{PAPER_TOML, Scenario};
+
+use super::sensors_with;
 
 #[test]
 fn shipped_scenario_is_the_default() {
     let parsed = Scenario::from_toml(PAPER_TOML).unwrap();
     assert_eq!(parsed, Scenario::default());
     let r = parsed.resolve().unwrap();
-    assert_eq!(
-        (r.ins_per_baro, r.baro_per_gps, r.baro_epochs),
-        (10, 10, 6000)
-    );
+    assert_eq!((r.ins_per_baro, r.baro_epochs), (10, 6000));
+    // The file declares the paper's sensors and variants; they are the paper's.
+    let p = r.paper.expect("the paper's sensors");
+    assert_eq!((p.baro, p.gps), (Barometer::paper(), Gps::paper()));
+    assert_eq!(p.gps_schedule, (0, 10));
+    assert!(r.variants.iter().all(|v| v.preset.is_some()));
     assert_eq!(r.trajectories.len(), 3);
     // An empty file is the default scenario too (every key is optional).
     assert_eq!(Scenario::from_toml("").unwrap(), Scenario::default());
@@ -26,18 +31,44 @@ fn err(toml: &str) -> String {
 
 #[test]
 fn bad_inputs_name_their_field() {
+    let gm = |tau: &str| {
+        format!(
+            "{{ model = \"gauss-markov\", tau = {tau}, driving_sigma = 0.01, initial_sigma = 10.0 }}"
+        )
+    };
+    let owned: Vec<(String, &str)> = vec![
+        (sensors_with("gps", "first", "-1.0"), "sensor[1].first"),
+        (sensors_with("gps", "first", "0.05"), "sensor[1].first"),
+        (sensors_with("gps", "first", "601.0"), "sensor[1].first"),
+        (sensors_with("gps", "first", "nan"), "sensor[1].first"),
+        (
+            sensors_with("baro", "noise_sigma", "\"three\""),
+            "noise_sigma",
+        ),
+        (
+            sensors_with("gps", "noise_sigma", "-15.0"),
+            "sensor[1].noise_sigma",
+        ),
+        (
+            sensors_with("baro", "scale_sigma", "nan"),
+            "sensor[0].scale_sigma",
+        ),
+        (sensors_with("gps", "rate_hz", "3.0"), "sensor[1].rate_hz"),
+        (sensors_with("baro", "bias", &gm("0.0")), "sensor[0].bias"),
+        (sensors_with("baro", "kind", "\"sonar\""), "sensor[0].kind"),
+        (sensors_with("gps", "name", "\"baro\""), "sensor[1].name"),
+        (
+            sensors_with("gps", "max_height", "10.0"),
+            "sensor[1].max_height",
+        ),
+    ];
     let cases: &[(&str, &str)] = &[
         ("[run]\nrunz = 3\n", "runz"),
-        ("[rates]\ngps_first = -1.0\n", "rates.gps_first"),
-        ("[rates]\ngps_first = 0.05\n", "rates.gps_first"),
-        ("[rates]\ngps_first = 601.0\n", "rates.gps_first"),
-        ("[rates]\ngps_first = nan\n", "rates.gps_first"),
-        ("[baro]\nnoise_sigma = \"three\"\n", "noise_sigma"),
-        ("[gps]\nnoise_sigma = -15.0\n", "gps.noise_sigma"),
-        ("[baro]\nscale_sigma = nan\n", "baro.scale_sigma"),
         ("[accel]\nnoise_sigma = inf\n", "accel.noise_sigma"),
-        ("[rates]\nbaro_hz = 30.0\n", "rates.baro_hz"),
-        ("[rates]\ngps_hz = 3.0\n", "rates.gps_hz"),
+        ("[rates]\nfilter_hz = 30.0\n", "rates.filter_hz"),
+        ("[rates]\nbaro_hz = 10.0\n", "baro_hz"),
+        ("[baro]\nnoise_sigma = 3.0\n", "baro"),
+        ("sensor = []\n", "sensor"),
         ("[run]\nruns = 0\n", "run.runs"),
         ("[run]\nduration = 600.05\n", "run.duration"),
         ("[run]\nwindows = [[90.0, 10.0]]\n", "run.windows[0]"),
@@ -59,8 +90,11 @@ fn bad_inputs_name_their_field() {
             "trajectory[0].name",
         ),
         ("[initial]\nheight_sigma = -1.0\n", "initial.height_sigma"),
-        ("[baro]\nbias_tau = 0.0\n", "baro.bias_tau"),
     ];
+    let cases = cases
+        .iter()
+        .copied()
+        .chain(owned.iter().map(|(t, f)| (t.as_str(), *f)));
     for (toml, field) in cases {
         let msg = err(toml);
         assert!(
@@ -99,7 +133,11 @@ fn a_stiff_baro_bias_gives_finite_figures() {
     use kestrel::vertical::report::non_finite;
     use kestrel::vertical::reproduce::simulate;
     let sc = Scenario::from_toml(
-        "[baro]\nbias_tau = 0.002\n[run]\nruns = 4\nduration = 60.0\nwindows = [[0.0, 60.0]]\n",
+        &(sensors_with(
+            "baro",
+            "bias",
+            "{ model = \"gauss-markov\", tau = 0.002, driving_sigma = 0.01, initial_sigma = 10.0 }",
+        ) + "[run]\nruns = 4\nduration = 60.0\nwindows = [[0.0, 60.0]]\n"),
     )
     .unwrap();
     let resolved = sc.resolve().unwrap();
@@ -112,23 +150,28 @@ fn a_stiff_baro_bias_gives_finite_figures() {
     }
 }
 
-/// The first GPS fix is a key: at 1 s the fixes are at baro epochs 10, 20, …, 6000.
+/// The first GPS fix is the sensor's key: at 1 s the fixes are at filter epochs 10, 20, …,
+/// 6000.
 #[test]
 fn the_first_gps_fix_is_a_key() {
-    let r = Scenario::from_toml("[rates]\ngps_first = 1.0\n")
+    let r = Scenario::from_toml(&sensors_with("gps", "first", "1.0"))
         .unwrap()
         .resolve()
         .unwrap();
-    assert_eq!(r.gps_first_epoch, 10);
+    let p = r.paper.unwrap();
+    assert_eq!(p.gps_schedule, (10, 10));
     assert_eq!(
-        (r.gps_fix(0), r.gps_fix(10), r.gps_fix(15), r.gps_fix(20)),
-        (None, Some(0), None, Some(1))
+        (p.gps_fix(0), p.gps_fix(10), p.gps_fix(15), p.gps_fix(20)),
+        (false, true, false, true)
     );
-    assert_eq!(r.gps_epochs().count(), 600);
-    assert_eq!(r.gps_epochs().last(), Some(6000));
+    let fixes = (0..=r.baro_epochs).filter(|&j| p.gps_fix(j));
+    assert_eq!(fixes.clone().count(), 600);
+    assert_eq!(fixes.last(), Some(6000));
     // The default: a fix at t = 0 and every second after, 601 in all.
     let d = Scenario::default().resolve().unwrap();
-    assert_eq!((d.gps_fix(0), d.gps_epochs().count()), (Some(0), 601));
+    let p = d.paper.unwrap();
+    let fixes = (0..=d.baro_epochs).filter(|&j| p.gps_fix(j));
+    assert_eq!((p.gps_fix(0), fixes.count()), (true, 601));
 }
 
 /// The paper's claims are evaluated only on the paper's study: its four variants over its three
@@ -223,46 +266,48 @@ fn the_printed_scenario_names_every_key() {
 
 #[test]
 fn bad_sensor_and_variant_tables_name_their_field() {
+    // The paper's baro and gps (sensor[0] and sensor[1]) before each table declared here.
+    let paper = sensors_with("gps", "first", "0.0");
     let radar = "[[sensor]]\nname = \"radar\"\nkind = \"radar-altimeter\"\nrate_hz = 10.0\nnoise_sigma = 1.0\nmax_height = 1500.0\nterrain = [[0.0, 0.0]]\n";
     let variant = |body: &str| {
         format!(
-            "[run]\nvariants = [\"v\"]\n{radar}[[variant]]\nname = \"v\"\nmechanization = \"conventional\"\n{body}"
+            "[run]\nvariants = [\"v\"]\n{paper}{radar}[[variant]]\nname = \"v\"\nmechanization = \"conventional\"\n{body}"
         )
     };
     let cases: Vec<(String, &str, &str)> = vec![
         (
-            "[[sensor]]\nname = \"s\"\nkind = \"sonar\"\nrate_hz = 10.0\nnoise_sigma = 1.0\n".into(),
-            "sensor[0].kind",
+            paper.clone() + "[[sensor]]\nname = \"s\"\nkind = \"sonar\"\nrate_hz = 10.0\nnoise_sigma = 1.0\n",
+            "sensor[2].kind",
             "radar-altimeter",
         ),
         (
-            "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = 1.0\ncolour = 1\n".into(),
-            "sensor[0].colour",
+            paper.clone() + "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = 1.0\ncolour = 1\n",
+            "sensor[2].colour",
             "unknown",
         ),
         (
-            "[[sensor]]\nname = \"s\"\nkind = \"radar-altimeter\"\nrate_hz = 10.0\nnoise_sigma = 1.0\nmax_height = 1.0\n".into(),
-            "sensor[0]",
+            paper.clone() + "[[sensor]]\nname = \"s\"\nkind = \"radar-altimeter\"\nrate_hz = 10.0\nnoise_sigma = 1.0\nmax_height = 1.0\n",
+            "sensor[2]",
             "terrain",
         ),
         (
-            "[[sensor]]\nname = \"gps\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = 1.0\n".into(),
-            "sensor[0].name",
-            "taken",
+            paper.clone() + "[[sensor]]\nname = \"gps\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = 1.0\n",
+            "sensor[2].name",
+            "twice",
         ),
         (
-            "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 3.0\nnoise_sigma = 1.0\n".into(),
-            "sensor[0].rate_hz",
+            paper.clone() + "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 3.0\nnoise_sigma = 1.0\n",
+            "sensor[2].rate_hz",
             "divide",
         ),
         (
-            "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = -1.0\n".into(),
-            "sensor[0].noise_sigma",
+            paper.clone() + "[[sensor]]\nname = \"s\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = -1.0\n",
+            "sensor[2].noise_sigma",
             "",
         ),
         (
-            "[[sensor]]\nname = \"s\"\nkind = \"vertical-velocity\"\nrate_hz = 1.0\nnoise_sigma = 1.0\nbias = { model = \"gauss-markov\", tau = 0.0, driving_sigma = 1.0, initial_sigma = 1.0 }\n".into(),
-            "sensor[0].bias",
+            paper.clone() + "[[sensor]]\nname = \"s\"\nkind = \"vertical-velocity\"\nrate_hz = 1.0\nnoise_sigma = 1.0\nbias = { model = \"gauss-markov\", tau = 0.0, driving_sigma = 1.0, initial_sigma = 1.0 }\n",
+            "sensor[2].bias",
             "tau",
         ),
         (variant("sensors = [\"baro\", \"sonar\"]\n"), "variant[0].sensors[1]", "no sensor"),
@@ -275,7 +320,7 @@ fn bad_sensor_and_variant_tables_name_their_field() {
             "duplicate",
         ),
         (
-            format!("[run]\nvariants = [\"v\"]\n{radar}[[variant]]\nname = \"v\"\nmechanization = \"proposed\"\ninput = \"radar\"\nsensors = [\"gps\"]\n"),
+            format!("[run]\nvariants = [\"v\"]\n{paper}{radar}[[variant]]\nname = \"v\"\nmechanization = \"proposed\"\ninput = \"radar\"\nsensors = [\"gps\"]\n"),
             "variant[0].input",
             "barometer",
         ),
@@ -285,14 +330,9 @@ fn bad_sensor_and_variant_tables_name_their_field() {
             "twice",
         ),
         (
-            "[[variant]]\nname = \"v\"\nmechanization = \"conventional\"\nsensors = [\"gps\"]\n".into(),
-            "variant[0].name",
-            "not listed",
-        ),
-        (
-            "[run]\nvariants = [\"baro-loop\"]\n[[variant]]\nname = \"baro-loop\"\nmechanization = \"loop\"\n".into(),
-            "variant[0].name",
-            "preset",
+            "[[variant]]\nname = \"v\"\nmechanization = \"loop\"\n[[variant]]\nname = \"v\"\nmechanization = \"loop\"\n".into(),
+            "variant[1].name",
+            "twice",
         ),
         (
             "[run]\nvariants = [\"baro-loop\", \"baro-loop\"]\n".into(),
@@ -321,7 +361,7 @@ fn bad_sensor_and_variant_tables_name_their_field() {
         ),
         (
             "[[fault]]\nsensor = \"gps\"\nkind = \"spike\"\nat = nan\nsize = 1.0\n".into(),
-            "gps.faults",
+            "sensor[1].faults",
             "",
         ),
     ];
@@ -344,4 +384,27 @@ fn bad_sensor_and_variant_tables_name_their_field() {
         msg.contains("variant[0]") && msg.contains("MAX_STATES"),
         "{msg}"
     );
+}
+
+/// A `[[variant]]` of a preset's name replaces the preset; it is the paper's variant (for the
+/// claims and the lab's paper cases) only if it is declared exactly as the paper's.
+#[test]
+fn a_declared_variant_is_the_papers_only_as_the_paper_declares_it() {
+    use kestrel::vertical::Variant;
+    let as_paper = "[run]\nvariants = [\"proposed-feedback\"]\n[[variant]]\nname = \"proposed-feedback\"\nmechanization = \"proposed\"\ncompensation = \"feedback\"\nsensors = [\"gps\"]\n";
+    let r = Scenario::from_toml(as_paper).unwrap().resolve().unwrap();
+    assert_eq!(r.variants[0].preset, Some(Variant::ProposedFeedback));
+    let gated = format!("{as_paper}gate = 0.999\n");
+    let r = Scenario::from_toml(&gated).unwrap().resolve().unwrap();
+    assert_eq!(
+        (r.variants[0].id(), r.variants[0].preset),
+        ("proposed-feedback", None)
+    );
+    assert!(r.variants[0].gate.is_some());
+    // Listed without a table: the preset.
+    let r = Scenario::from_toml("variant = []\n[run]\nvariants = [\"baro-loop\"]\n")
+        .unwrap()
+        .resolve()
+        .unwrap();
+    assert_eq!(r.variants[0].preset, Some(Variant::BaroLoop));
 }

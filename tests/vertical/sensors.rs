@@ -126,17 +126,31 @@ fn the_suite_refuses_a_wrong_jacobian() {
 
 #[test]
 fn the_assembled_models_are_the_papers_to_the_last_bit() {
-    let r = Scenario::paper().resolve().unwrap();
+    use kestrel::core::{Discretiser, VanLoan};
+    use kestrel::ins::conventional::ConventionalModel;
+    use kestrel::ins::proposed::ProposedModel;
+    let sc = Scenario::paper();
+    let r = sc.resolve().unwrap();
+    let paper = r.paper.unwrap();
+    let dt = r.baro_dt();
+    // The hand-written models of eq. 3-5 and 7-8 with the scenario's declared sensors.
+    let conventional = VanLoan
+        .discretise_model(&ConventionalModel::new(&paper.baro, &sc.accel), &(), dt)
+        .unwrap()
+        .step;
+    let proposed = ProposedModel::new(r.gains, &paper.baro, &sc.accel, dt)
+        .affine_step(dt)
+        .unwrap();
     let conv = r.variants[0].model.as_ref().unwrap();
     assert_eq!(conv.names, ["δh", "δv", "baro.bias", "baro.scale"]);
     let s = conv.steps::<4>().unwrap();
-    assert_eq!(s.base().phi(), r.conventional_step.phi());
-    assert_eq!(s.base().qd(), r.conventional_step.qd());
+    assert_eq!(s.base().phi(), conventional.phi());
+    assert_eq!(s.base().qd(), conventional.qd());
     let prop = r.variants[2].model.as_ref().unwrap();
     assert_eq!(prop.names, ["δh", "δv", "δa", "baro.bias", "baro.scale"]);
     let s = prop.steps::<5>().unwrap();
     for h in [0.0, 1000.0, 2980.0, -400.0] {
-        let (a, b) = (s.at(h).unwrap(), r.proposed_step.at(h).unwrap());
+        let (a, b) = (s.at(h).unwrap(), proposed.at(h).unwrap());
         assert_eq!(a.phi(), b.phi(), "h = {h}");
         assert_eq!(a.qd(), b.qd(), "h = {h}");
     }

@@ -36,43 +36,75 @@ fn entries(dir: &Path) -> Vec<String> {
     v
 }
 
-#[test]
-fn bad_scenarios_exit_2_name_the_field_and_write_nothing() {
-    let cases = [
-        ("unknown-key", "[run]\nrunz = 3\n", "runz"),
+/// The paper's `[[sensor]]` tables with `key = value` set on the sensor `name`.
+fn sensors_with(name: &str, key: &str, value: &str) -> String {
+    let tables = [
         (
-            "wrong-type",
-            "[gps]\nnoise_sigma = \"big\"\n",
-            "noise_sigma",
+            "baro",
+            vec![
+                ("kind", "\"baro\""),
+                ("rate_hz", "10.0"),
+                ("noise_sigma", "3.0"),
+                (
+                    "bias",
+                    "{ model = \"gauss-markov\", tau = 100.0, driving_sigma = 0.01, initial_sigma = 10.0 }",
+                ),
+                ("scale_sigma", "0.01"),
+            ],
         ),
         (
+            "gps",
+            vec![
+                ("kind", "\"gps\""),
+                ("rate_hz", "1.0"),
+                ("noise_sigma", "15.0"),
+            ],
+        ),
+    ];
+    let mut s = String::new();
+    for (n, keys) in tables {
+        s += &format!("[[sensor]]\nname = \"{n}\"\n");
+        for (k, v) in keys {
+            let v = if n == name && k == key { value } else { v };
+            s += &format!("{k} = {v}\n");
+        }
+    }
+    s
+}
+
+#[test]
+fn bad_scenarios_exit_2_name_the_field_and_write_nothing() {
+    let gps = |key: &str, value: &str| sensors_with("gps", key, value);
+    let baro = |key: &str, value: &str| sensors_with("baro", key, value);
+    let big_bias =
+        "{ model = \"gauss-markov\", tau = 100.0, driving_sigma = 0.01, initial_sigma = 1e200 }";
+    let cases = [
+        ("unknown-key", "[run]\nrunz = 3\n", "runz"),
+        ("wrong-type", &gps("noise_sigma", "\"big\""), "noise_sigma"),
+        (
             "negative",
-            "[baro]\nnoise_sigma = -3.0\n",
-            "baro.noise_sigma",
+            &baro("noise_sigma", "-3.0"),
+            "sensor[0].noise_sigma",
         ),
         ("nan", "[accel]\nnoise_sigma = nan\n", "accel.noise_sigma"),
         (
             "rates",
-            "[rates]\nins_hz = 100.0\nbaro_hz = 7.0\n",
-            "rates.baro_hz",
+            "[rates]\nins_hz = 100.0\nfilter_hz = 7.0\n",
+            "rates.filter_hz",
         ),
         ("zero-runs", "[run]\nruns = 0\n", "run.runs"),
         // A sigma whose square underflows: R would be 0.
         (
             "gps-underflow",
-            "[gps]\nnoise_sigma = 1e-300\n",
-            "gps.noise_sigma",
+            &gps("noise_sigma", "1e-300"),
+            "sensor[1].noise_sigma",
         ),
         (
             "baro-underflow",
-            "[baro]\nnoise_sigma = 1e-200\n",
-            "baro.noise_sigma",
+            &baro("noise_sigma", "1e-200"),
+            "sensor[0].noise_sigma",
         ),
-        (
-            "sigma-overflow",
-            "[baro]\nbias_initial_sigma = 1e200\n",
-            "baro.bias_initial_sigma",
-        ),
+        ("sigma-overflow", &baro("bias", big_bias), "sensor[0].bias"),
         (
             "initial-overflow",
             "[initial]\nheight_sigma = 1e160\n",

@@ -25,7 +25,6 @@ use nalgebra::{Matrix1, SMatrix, SVector, Vector1};
 
 use crate::mechanization::{BlockAt, FreeInertial, LoopNavigator, Navigator, with_states};
 use crate::scenario::{Initial, Resolved};
-use crate::sensors::GPS;
 use crate::variant::{Compensation, Mechanization, ResolvedVariant};
 
 /// Noise-source stream identifiers (see [`kestrel_sim::seed`]).
@@ -120,6 +119,31 @@ impl<const N: usize> MeasurementModel<f64, N, 1> for ScalarMeasurement<N> {
     }
 }
 
+/// What a filter sees in [`VerticalExperiment::fly`], epoch by epoch: its time update and every
+/// scalar update it is given (before the gate decides). The Monte Carlo passes [`NoTap`]
+/// (compiled away); the forms lab records the inputs with it ([`crate::forms`]).
+/// Matrices are column-major slices of the filter's dimension.
+pub(crate) trait Tap {
+    /// The time update into epoch `j > 0`: `Φ`, `Q_d`.
+    fn step(&mut self, phi: &[f64], qd: &[f64]);
+    /// A scalar update `z = H x + v`, `E[v²] = r`.
+    fn update(&mut self, h: &[f64], r: f64, z: f64);
+    /// The end of an epoch.
+    fn end_epoch(&mut self);
+}
+
+/// The tap that records nothing.
+pub(crate) struct NoTap;
+
+impl Tap for NoTap {
+    #[inline(always)]
+    fn step(&mut self, _: &[f64], _: &[f64]) {}
+    #[inline(always)]
+    fn update(&mut self, _: &[f64], _: f64, _: f64) {}
+    #[inline(always)]
+    fn end_epoch(&mut self) {}
+}
+
 /// Errors of a run. Each names what failed and the scenario fields that feed it.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -205,8 +229,6 @@ pub struct VerticalExperiment {
     pub trajectory: Trajectory,
     /// The truth on the INS grid.
     pub truth: TruthSamples,
-    pub(crate) p0_conv: SMatrix<f64, 4, 4>,
-    pub(crate) p0_prop: SMatrix<f64, 5, 5>,
     /// When false, every noise and initial error is zero (for the noiseless check).
     pub noisy: bool,
 }
@@ -220,7 +242,6 @@ impl VerticalExperiment {
     /// [`RunError::Trajectory`] if its truth cannot be sampled on the INS grid;
     /// [`RunError::Prior`] if a filter's prior is refused.
     pub fn new(resolved: &Resolved, index: usize) -> Result<Self, RunError> {
-        let sc = &resolved.scenario;
         let trajectory = resolved
             .trajectories
             .get(index)
@@ -236,30 +257,10 @@ impl VerticalExperiment {
                 trajectory: trajectory.name.clone(),
                 source,
             })?;
-        let i = &sc.initial;
-        let p0_conv = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(
-            i.height_sigma.powi(2),
-            i.velocity_sigma.powi(2),
-            sc.baro.bias_initial_sigma.powi(2),
-            sc.baro.scale_sigma.powi(2),
-        ));
-        let p0_prop = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::<f64, 5>::from_row_slice(&[
-            i.height_sigma.powi(2),
-            i.velocity_sigma.powi(2),
-            if resolved.gains.k3 == 0.0 {
-                0.0
-            } else {
-                i.compensator_sigma.powi(2)
-            } + sc.accel.bias_sigma.powi(2),
-            sc.baro.bias_initial_sigma.powi(2),
-            sc.baro.scale_sigma.powi(2),
-        ]));
         Ok(Self {
             resolved: resolved.clone(),
             trajectory,
             truth,
-            p0_conv,
-            p0_prop,
             noisy: true,
         })
     }
@@ -382,8 +383,10 @@ impl VerticalExperiment {
             .collect()
     }
 
-    /// Flies variant `v` (index `vi` in the layout) with a filter of the compiled size `N`.
-    fn fly<const N: usize, Nav: Navigator>(
+    /// Flies variant `v` (index `vi` in the layout) with a filter of the compiled size `N`,
+    /// showing `tap` what the filter sees.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn fly<const N: usize, Nav: Navigator>(
         &self,
         vi: usize,
         v: &ResolvedVariant,
@@ -391,6 +394,7 @@ impl VerticalExperiment {
         s: &SensorData,
         stats: &[Option<usize>],
         out: &mut RunRecord,
+        tap: &mut impl Tap,
     ) -> Result<(), RunError> {
         let r = &self.resolved;
         let Some(model) = v.model.as_ref() else {
@@ -433,6 +437,7 @@ impl VerticalExperiment {
                         .set_at(h_op, &mut step)
                         .map_err(|e| RunError::at(v, t)(e.into()))?;
                 }
+                tap.step(step.phi().as_slice(), step.qd().as_slice());
                 kf.predict(&step).map_err(RunError::at(v, t))?;
             }
             let mut applied = false;
@@ -446,6 +451,7 @@ impl VerticalExperiment {
                 let mut h = SMatrix::<f64, 1, N>::zeros();
                 b.fill(&row, h.as_mut_slice());
                 let z = row.q - y;
+                tap.update(h.as_slice(), row.r, z);
                 let o = kf
                     .update(
                         &ScalarMeasurement { h, r: row.r },
@@ -463,7 +469,7 @@ impl VerticalExperiment {
                     }
                     UpdateOutcome::Rejected(_) => inn[m].rejected += 1,
                 }
-                if b.sensor == GPS {
+                if Some(b.sensor) == r.nis_sensor {
                     out.set_nis(vi, j, i.nis);
                 }
             }
@@ -472,6 +478,7 @@ impl VerticalExperiment {
                 nav.feedback(c.as_slice());
             }
             nav.end_epoch(j);
+            tap.end_epoch();
             let x = kf.state();
             let p = kf.covariance();
             let k = j * r.ins_per_baro;
@@ -514,14 +521,16 @@ impl VerticalExperiment {
         }
     }
 
-    /// Runs variant `v` (index `vi`) on the run's sensor data.
-    fn run_variant(
+    /// Runs variant `v` (index `vi`) on the run's sensor data, showing `tap` what its filter
+    /// sees.
+    pub(crate) fn run_variant(
         &self,
         vi: usize,
         v: &ResolvedVariant,
         s: &SensorData,
         stats: &[Option<usize>],
         out: &mut RunRecord,
+        tap: &mut impl Tap,
     ) -> Result<(), RunError> {
         let r = &self.resolved;
         let (h0, v0) = (
@@ -534,7 +543,11 @@ impl VerticalExperiment {
                     ins: VerticalChannel { h: h0, v: v0 },
                 };
                 let n = v.nees_dof();
-                with_states!(n, |N| self.fly::<N, _>(vi, v, nav, s, stats, out), Ok(()))
+                with_states!(
+                    n,
+                    |N| self.fly::<N, _>(vi, v, nav, s, stats, out, tap),
+                    Ok(())
+                )
             }
             (Mechanization::Proposed | Mechanization::Loop, Some(input)) => {
                 let lp = DampingLoop::new(
@@ -571,7 +584,11 @@ impl VerticalExperiment {
                     return Ok(());
                 }
                 let n = v.nees_dof();
-                with_states!(n, |N| self.fly::<N, _>(vi, v, nav, s, stats, out), Ok(()))
+                with_states!(
+                    n,
+                    |N| self.fly::<N, _>(vi, v, nav, s, stats, out, tap),
+                    Ok(())
+                )
             }
             _ => Ok(()),
         }
@@ -600,7 +617,12 @@ impl Experiment for VerticalExperiment {
             // Every filter measuring the GPS records the NIS of its scalar GPS updates.
             nis_dof: variants
                 .iter()
-                .map(|v| usize::from(v.model.is_some() && v.measures(GPS)))
+                .map(|v| {
+                    usize::from(
+                        v.model.is_some()
+                            && self.resolved.nis_sensor.is_some_and(|k| v.measures(k)),
+                    )
+                })
                 .collect(),
             run_stats: self.run_stats(),
         }
@@ -610,7 +632,7 @@ impl Experiment for VerticalExperiment {
         let s = self.sensors(seeds)?;
         let stats = self.stat_first();
         for (vi, v) in self.resolved.variants.iter().enumerate() {
-            self.run_variant(vi, v, &s, &stats, out)?;
+            self.run_variant(vi, v, &s, &stats, out, &mut NoTap)?;
         }
         Ok(())
     }

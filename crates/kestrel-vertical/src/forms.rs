@@ -1,36 +1,36 @@
-//! The paper's filters as forms-lab problems (`kestrel forms --scenario FILE`, and the built-in
-//! cases `paper-conventional` and `paper-proposed` on the embedded scenario).
+//! A scenario's filters as forms-lab problems (`kestrel forms --scenario FILE`, and the
+//! built-in cases `paper-conventional` and `paper-proposed` on the embedded scenario).
 //!
-//! One run (run 0 of the scenario's seed) of each trajectory is replayed as a fixed problem:
-//! the INS (conventional filter) or the damping loop (proposed filter) is integrated from the
-//! simulated sensors exactly as in the Monte Carlo experiment ([`crate::experiment`]), and each
-//! baro epoch becomes one lab epoch with the filter's time update and its measurements:
+//! One run (run 0 of the scenario's seed) of each trajectory is flown as in the Monte Carlo
+//! experiment ([`crate::experiment`], the same loop and the same assembled model), and what the
+//! variant's filter sees is recorded: at each filter epoch its time update `(Φ, Q_d)` and
+//! every scalar update `z = q(nav) - y`, `H`, `R` of its sensors, in order. That record is
+//! the lab's fixed problem, with the assembled model's prior and state names.
 //!
-//! - conventional (4 states `[δh, δV, B, S]`): `Φ, Q_d` of the scenario, a baro update
-//!   `z = h_INS - h_baro` with `H = [1, 0, -1, -h_INS]` every epoch, a GPS update
-//!   `z = h_INS - h_GPS` at the fixes;
-//! - proposed (5 states `[δh, δV, δa, B, S]`): `Φ(h), Q_d` at the loop height, a GPS update
-//!   `z = h_loop - h_GPS` at the fixes.
-//!
-//! Only the feedforward variants are fixed problems: feedback feeds each form's own estimate
-//! back into the mechanization, so the forms would no longer see the same inputs.
+//! Only a variant whose inputs do not depend on its filter is a fixed problem: feedforward
+//! compensation with `F(h)` linearised at the navigator's height. Feedback feeds each form's
+//! own estimate back into the mechanization and the EKF linearisation reads it, so the forms
+//! would no longer see the same inputs. A gated variant's record holds every reading offered
+//! to its filter; the lab applies them all (it compares forms, not gates). The recording
+//! flight uses the Joseph form, whatever the scenario's form, so that a form that fails on
+//! this problem is reported by the lab rather than stopping the recording.
 
 use std::sync::Arc;
 
-use kestrel_core::MeasurementModel;
-use kestrel_ins::channel::{DampingLoop, VerticalChannel};
-use kestrel_ins::conventional::{BaroMeasurement, GpsMeasurement};
+use kestrel_filter::FormKind;
 use kestrel_lab::problem::{Epoch, Problem, Update};
 use kestrel_lab::report::{CaseReport, Point};
 use kestrel_lab::{Config, compare};
-use kestrel_sim::SeedBank;
+use kestrel_sim::{Experiment, RunRecord, SeedBank};
 use nalgebra::{SMatrix, SVector};
 
-use crate::experiment::{RunError, SensorData, VerticalExperiment};
+use crate::experiment::{RunError, Tap, VerticalExperiment};
+use crate::mechanization::with_states;
 use crate::scenario::Resolved;
-use crate::sensors::{BARO, GPS};
+use crate::variant::{Compensation, Linearisation, ResolvedVariant, Variant};
 
-/// The ids and titles of the two cases.
+/// The ids and titles of the built-in cases: the paper's two feedforward filters on the
+/// embedded scenario.
 pub const CASES: [(&str, &str); 2] = [
     (
         "paper-conventional",
@@ -42,161 +42,165 @@ pub const CASES: [(&str, &str); 2] = [
     ),
 ];
 
-/// The cases of [`CASES`] whose id `wanted` accepts, one point per trajectory (a case not
-/// wanted is not computed).
+/// Whether variant `v` is a fixed problem for the lab (see the module documentation).
+pub fn replayable(v: &ResolvedVariant) -> bool {
+    v.model.is_some()
+        && v.spec.compensation == Compensation::Feedforward
+        && v.spec.linearise == Linearisation::Navigation
+}
+
+/// The lab's case id of variant `v`: `paper-conventional` and `paper-proposed` for the paper's
+/// feedforward filters, the variant's name for any other.
+pub fn case_id(v: &ResolvedVariant) -> &str {
+    match v.preset {
+        Some(Variant::ConventionalFeedforward) => CASES[0].0,
+        Some(Variant::ProposedFeedforward) => CASES[1].0,
+        _ => v.id(),
+    }
+}
+
+/// The lab's cases of the scenario: every [`replayable`] variant whose case id `wanted`
+/// accepts, one point per trajectory (a case not wanted is not computed).
 ///
 /// # Errors
 ///
-/// [`RunError`] if a trajectory cannot be sampled or its sensors simulated (what the Monte
-/// Carlo experiment would report for the same scenario).
+/// [`RunError`] if a trajectory cannot be sampled, its sensors simulated or the recording
+/// flight fails (what the Monte Carlo experiment would report for the same scenario).
 pub fn cases(
     resolved: &Resolved,
     cfg: &Config,
     wanted: impl Fn(&str) -> bool,
 ) -> Result<Vec<CaseReport>, RunError> {
-    let (want_conv, want_prop) = (wanted(CASES[0].0), wanted(CASES[1].0));
-    let mut conventional = Vec::new();
-    let mut proposed = Vec::new();
-    for i in 0..resolved.trajectories.len() {
-        let e = VerticalExperiment::new(resolved, i)?;
+    let mut recording = resolved.clone();
+    recording.form = FormKind::Joseph;
+    let chosen: Vec<usize> = (0..recording.variants.len())
+        .filter(|&i| {
+            let v = &recording.variants[i];
+            replayable(v) && wanted(case_id(v))
+        })
+        .collect();
+    let mut points: Vec<Vec<Point>> = vec![Vec::new(); chosen.len()];
+    for t in 0..recording.trajectories.len() {
+        let e = VerticalExperiment::new(&recording, t)?;
+        let sc = &recording.scenario;
         let seeds = SeedBank {
-            master: resolved
-                .scenario
-                .run
-                .trajectory_streams
-                .seed(resolved.scenario.run.seed, i),
+            master: sc.run.trajectory_streams.seed(sc.run.seed, t),
             run: 0,
         };
         let s = e.sensors(seeds)?;
-        let label = Some(e.trajectory.name.clone());
-        if want_conv {
-            conventional.push(Point {
+        let mut out = RunRecord::new(&e.layout());
+        let stats = vec![None; recording.sensors.len()];
+        for (c, &vi) in chosen.iter().enumerate() {
+            let v = &recording.variants[vi];
+            let n = v.nees_dof();
+            let mut tap = Record::new(n);
+            e.run_variant(vi, v, &s, &stats, &mut out, &mut tap)?;
+            let report = with_states!(n, |N| compare(&tap.problem::<N>(v), cfg), continue);
+            points[c].push(Point {
                 value: None,
-                label: label.clone(),
-                report: compare(&conventional_problem(&e, &s), cfg),
-            });
-        }
-        if want_prop {
-            proposed.push(Point {
-                value: None,
-                label,
-                report: compare(&proposed_problem(&e, &s)?, cfg),
+                label: Some(e.trajectory.name.clone()),
+                report,
             });
         }
     }
-    let source = "Seo, Lee & Park (IFAC 2004): the conventional filter (eq. 4-8) and the proposed \
-                  filter on the loop's error dynamics (eq. 9-12), feedforward, run 0 of the scenario";
-    let case = |(id, title): (&str, &str), points| CaseReport {
-        id: id.into(),
-        title: title.into(),
-        source: source.into(),
-        parameter: None,
-        points,
-    };
-    let mut out = Vec::new();
-    if want_conv {
-        out.push(case(CASES[0], conventional));
-    }
-    if want_prop {
-        out.push(case(CASES[1], proposed));
-    }
-    Ok(out)
-}
-
-/// A problem from precomputed epochs.
-fn replay<const N: usize>(p0: SMatrix<f64, N, N>, epochs: Vec<Epoch<N, 1>>) -> Problem<N, 1> {
-    let epochs = Arc::new(epochs);
-    let n = epochs.len();
-    Problem::new(SVector::zeros(), p0, n, move |k, e| {
-        e.step = epochs[k].step;
-        e.updates.extend(epochs[k].updates.iter().cloned());
-    })
-}
-
-fn conventional_problem(e: &VerticalExperiment, s: &SensorData) -> Problem<4, 1> {
-    let r = &e.resolved;
-    let dt = r.ins_dt();
-    let baro_m = BaroMeasurement::new(&r.scenario.baro);
-    let gps_m = GpsMeasurement::new(&r.scenario.gps);
-    let step = (*r.conventional_step.phi(), *r.conventional_step.qd());
-    let mut ins = VerticalChannel {
-        h: e.truth.h[0] + s.initial[0],
-        v: e.truth.v[0] + s.initial[1],
-    };
-    let mut epochs = Vec::with_capacity(r.baro_epochs + 1);
-    for j in 0..=r.baro_epochs {
-        let mut epoch = Epoch::default();
-        if j > 0 {
-            for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
-                ins.step(s.f[i], 0.0, 0.0, dt);
+    Ok(chosen
+        .iter()
+        .zip(points)
+        .map(|(&vi, points)| {
+            let v = &recording.variants[vi];
+            let (title, source) = match CASES.iter().find(|(id, _)| *id == case_id(v)) {
+                Some((_, title)) => (
+                    title.to_string(),
+                    "Seo, Lee & Park (IFAC 2004): the conventional filter (eq. 4-8) and the \
+                     proposed filter on the loop's error dynamics (eq. 9-12), feedforward, run 0 \
+                     of the scenario"
+                        .to_string(),
+                ),
+                None => (
+                    format!(
+                        "variant {} ({:?} mechanization, feedforward; states {}), over each trajectory",
+                        v.id(),
+                        v.spec.mechanization,
+                        v.model.as_ref().map_or(String::new(), |m| m.names.join(", "))
+                    ),
+                    "the scenario's declared variant, run 0 of the scenario".to_string(),
+                ),
+            };
+            CaseReport {
+                id: case_id(v).into(),
+                title,
+                source,
+                parameter: None,
+                points,
             }
-            epoch.step = Some(step);
-        }
-        if let Some(y) = s.tracks[BARO].readings[j] {
-            epoch.updates.push(Update {
-                h: MeasurementModel::<f64, 4, 1>::h(&baro_m, &ins.h),
-                r: MeasurementModel::<f64, 4, 1>::r(&baro_m, &ins.h),
-                z: SVector::<f64, 1>::new(ins.h - y),
-            });
-        }
-        if let Some(y) = s.tracks[GPS].readings[j] {
-            epoch.updates.push(Update {
-                h: MeasurementModel::<f64, 4, 1>::h(&gps_m, &()),
-                r: MeasurementModel::<f64, 4, 1>::r(&gps_m, &()),
-                z: SVector::<f64, 1>::new(ins.h - y),
-            });
-        }
-        epochs.push(epoch);
-    }
-    replay(e.p0_conv, epochs)
+        })
+        .collect())
 }
 
-fn proposed_problem(e: &VerticalExperiment, s: &SensorData) -> Result<Problem<5, 1>, RunError> {
-    let r = &e.resolved;
-    let dt = r.ins_dt();
-    let gps_m = GpsMeasurement::new(&r.scenario.gps);
-    let a0 = if r.gains.k3 == 0.0 {
-        0.0
-    } else {
-        s.accel_bias + s.initial[2]
-    };
-    let mut lp = DampingLoop::new(
-        r.gains,
-        e.truth.h[0] + s.initial[0],
-        e.truth.v[0] + s.initial[1],
-        a0,
-        r.scenario.run.baro_hold,
-    );
-    let mut epochs = Vec::with_capacity(r.baro_epochs + 1);
-    for j in 0..=r.baro_epochs {
-        let mut epoch = Epoch::default();
-        if j > 0 {
-            let h_lin = lp.channel.h;
-            for i in (j - 1) * r.ins_per_baro..j * r.ins_per_baro {
-                lp.step(s.f[i], dt);
-            }
-            let step = r
-                .proposed_step
-                .at(h_lin)
-                .map_err(|source| RunError::Filter {
-                    variant: "proposed-feedforward".into(),
-                    time: j as f64 * r.baro_dt(),
-                    source: source.into(),
-                    fields: "loop.time_constant or loop.gains, baro.*".into(),
-                })?;
-            epoch.step = Some((*step.phi(), *step.qd()));
+/// The record of one flight: per epoch, the time update and the scalar updates.
+struct Record {
+    n: usize,
+    epochs: Vec<(Option<(Vec<f64>, Vec<f64>)>, Vec<(Vec<f64>, f64, f64)>)>,
+    current: (Option<(Vec<f64>, Vec<f64>)>, Vec<(Vec<f64>, f64, f64)>),
+}
+
+impl Record {
+    fn new(n: usize) -> Self {
+        Self {
+            n,
+            epochs: Vec::new(),
+            current: (None, Vec::new()),
         }
-        if let Some(y) = s.tracks[GPS].readings[j] {
-            epoch.updates.push(Update {
-                h: MeasurementModel::<f64, 5, 1>::h(&gps_m, &()),
-                r: MeasurementModel::<f64, 5, 1>::r(&gps_m, &()),
-                z: SVector::<f64, 1>::new(lp.channel.h - y),
-            });
-        }
-        if let Some(y) = s.tracks[BARO].readings[j] {
-            lp.baro(y);
-        }
-        epochs.push(epoch);
     }
-    Ok(replay(e.p0_prop, epochs))
+
+    /// The record as a lab problem of dimension `N` (the recorded dimension), with the
+    /// variant's prior and state names.
+    fn problem<const N: usize>(&self, v: &ResolvedVariant) -> Problem<N, 1> {
+        debug_assert_eq!(N, self.n);
+        let epochs: Vec<Epoch<N, 1>> = self
+            .epochs
+            .iter()
+            .map(|(step, updates)| Epoch {
+                step: step.as_ref().map(|(phi, qd)| {
+                    (
+                        SMatrix::<f64, N, N>::from_column_slice(phi),
+                        SMatrix::<f64, N, N>::from_column_slice(qd),
+                    )
+                }),
+                updates: updates
+                    .iter()
+                    .map(|(h, r, z)| Update {
+                        h: SMatrix::<f64, 1, N>::from_column_slice(h),
+                        r: SMatrix::<f64, 1, 1>::new(*r),
+                        z: SVector::<f64, 1>::new(*z),
+                    })
+                    .collect(),
+            })
+            .collect();
+        let (p0, names) = match v.model.as_ref() {
+            Some(m) => (m.prior::<N>(), m.names.clone()),
+            None => (SMatrix::zeros(), Vec::new()),
+        };
+        let epochs = Arc::new(epochs);
+        let count = epochs.len();
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        Problem::new(SVector::zeros(), p0, count, move |k, e| {
+            e.step = epochs[k].step;
+            e.updates.extend(epochs[k].updates.iter().cloned());
+        })
+        .with_state_names(&names)
+    }
+}
+
+impl Tap for Record {
+    fn step(&mut self, phi: &[f64], qd: &[f64]) {
+        debug_assert_eq!(phi.len(), self.n * self.n);
+        self.current.0 = Some((phi.to_vec(), qd.to_vec()));
+    }
+    fn update(&mut self, h: &[f64], r: f64, z: f64) {
+        self.current.1.push((h.to_vec(), r, z));
+    }
+    fn end_epoch(&mut self) {
+        self.epochs.push(std::mem::take(&mut self.current));
+    }
 }

@@ -25,7 +25,7 @@ use kestrel_ins::conventional::{BaroMeasurement, ConventionalModel, GpsMeasureme
 use kestrel_ins::proposed::ProposedModel;
 use serde::Serialize;
 
-use crate::scenario::Resolved;
+use crate::scenario::{PaperSensors, Resolved};
 
 /// Names of the conventional filter's states.
 pub const CONVENTIONAL_STATES: [&str; 4] = ["dh", "dVz", "B", "S"];
@@ -178,23 +178,32 @@ fn diag(v: &[f64]) -> Mat<f64> {
     Mat::from_fn(v.len(), v.len(), |i, j| if i == j { v[i] } else { 0.0 })
 }
 
-fn scales(r: &Resolved, config: Config) -> Vec<f64> {
+/// The paper's sensors of `r`, which its three configurations need.
+fn paper(r: &Resolved) -> Result<&PaperSensors, AnalysisError> {
+    r.paper.as_ref().ok_or(AnalysisError::InvalidParameter {
+        name: "scenario",
+        reason: "the paper's configurations need its sensors: `baro` (kind baro, a Gauss-Markov bias and a scale factor, a reading every filter step) and `gps` (kind gps, no bias or scale factor)",
+    })
+}
+
+fn scales(r: &Resolved, config: Config) -> Result<Vec<f64>, AnalysisError> {
     let sc = &r.scenario;
-    match config {
+    let p = paper(r)?;
+    Ok(match config {
         Config::ProposedGps => vec![
             sc.initial.height_sigma,
             sc.initial.velocity_sigma,
             sc.initial.compensator_sigma,
-            sc.baro.bias_initial_sigma,
-            sc.baro.scale_sigma,
+            p.baro.bias_initial_sigma,
+            p.baro.scale_sigma,
         ],
         _ => vec![
             sc.initial.height_sigma,
             sc.initial.velocity_sigma,
-            sc.baro.bias_initial_sigma,
-            sc.baro.scale_sigma,
+            p.baro.bias_initial_sigma,
+            p.baro.scale_sigma,
         ],
-    }
+    })
 }
 
 fn h_rows(config: Config, h: f64, with_baro: bool) -> Vec<(Vec<f64>, f64)> {
@@ -218,15 +227,16 @@ fn h_rows(config: Config, h: f64, with_baro: bool) -> Vec<(Vec<f64>, f64)> {
 /// eigen-decomposition that fails).
 pub fn at_height(r: &Resolved, config: Config, h: f64) -> Result<AtHeight, AnalysisError> {
     let sc = &r.scenario;
-    let gps = Sensor::of::<_, 4, 1>("gps", &GpsMeasurement::new(&sc.gps), &());
-    let s = scales(r, config);
+    let p = paper(r)?;
+    let gps = Sensor::of::<_, 4, 1>("gps", &GpsMeasurement::new(&p.gps), &());
+    let s = scales(r, config)?;
     let report = match config {
         Config::ProposedGps => system::lti(
-            &ProposedModel::new(r.gains, &sc.baro, &sc.accel, r.baro_dt()),
+            &ProposedModel::new(r.gains, &p.baro, &sc.accel, r.baro_dt()),
             &h,
             &[Sensor::of::<_, 5, 1>(
                 "gps",
-                &GpsMeasurement::new(&sc.gps),
+                &GpsMeasurement::new(&p.gps),
                 &(),
             )],
             &PROPOSED_STATES,
@@ -234,15 +244,15 @@ pub fn at_height(r: &Resolved, config: Config, h: f64) -> Result<AtHeight, Analy
             1e-3,
         )?,
         Config::ConventionalBaroGps => system::lti(
-            &ConventionalModel::new(&sc.baro, &sc.accel),
+            &ConventionalModel::new(&p.baro, &sc.accel),
             &(),
-            &[Sensor::of("baro", &BaroMeasurement::new(&sc.baro), &h), gps],
+            &[Sensor::of("baro", &BaroMeasurement::new(&p.baro), &h), gps],
             &CONVENTIONAL_STATES,
             &s,
             1e-3,
         )?,
         Config::ConventionalGps => system::lti(
-            &ConventionalModel::new(&sc.baro, &sc.accel),
+            &ConventionalModel::new(&p.baro, &sc.accel),
             &(),
             &[gps],
             &CONVENTIONAL_STATES,
@@ -273,6 +283,7 @@ pub fn along(
     window: f64,
 ) -> Result<AlongTrajectory, AnalysisError> {
     let sc = &r.scenario;
+    let p = paper(r)?;
     let traj = r
         .trajectories
         .get(index)
@@ -294,8 +305,8 @@ pub fn along(
             reason: "must be at least one baro interval and at most the duration",
         });
     }
-    let (rb, rg) = (sc.baro.noise_sigma.powi(2), sc.gps.noise_sigma.powi(2));
-    let conv = ConventionalModel::new(&sc.baro, &sc.accel);
+    let (rb, rg) = (p.baro.noise_sigma.powi(2), p.gps.noise_sigma.powi(2));
+    let conv = ConventionalModel::new(&p.baro, &sc.accel);
     let conv_phi = to_faer(
         VanLoan
             .discretise_model(&conv, &(), bdt)
@@ -306,14 +317,14 @@ pub fn along(
             .step
             .phi(),
     );
-    let prop = ProposedModel::new(r.gains, &sc.baro, &sc.accel, bdt);
+    let prop = ProposedModel::new(r.gains, &p.baro, &sc.accel, bdt);
     let affine = prop
         .affine_step::<f64>(bdt)
         .map_err(|_| AnalysisError::InvalidParameter {
             name: "model",
             reason: "discretisation failed",
         })?;
-    let s = scales(r, config);
+    let s = scales(r, config)?;
     let p0 = diag(&s.iter().map(|x| x * x).collect::<Vec<_>>());
     let (ib, is) = match config {
         Config::ProposedGps => (3, 4),
@@ -325,7 +336,7 @@ pub fn along(
         let mut steps = Vec::with_capacity(per_window);
         for j in j0..j0 + per_window {
             let h = truth.h[j * r.ins_per_baro];
-            let gps = r.gps_fix(j).is_some();
+            let gps = p.gps_fix(j);
             let phi = match config {
                 Config::ProposedGps => to_faer(
                     affine

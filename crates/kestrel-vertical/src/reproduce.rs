@@ -95,7 +95,7 @@ pub fn check_footprint(resolved: &Resolved, threads: usize) -> Result<Footprint,
             estimate: f.bytes,
             limit: memory,
             unit: "bytes",
-            fields: "run.duration × rates.ins_hz (truth and sensor samples per run), rates.baro_hz and run.variants (records per epoch)",
+            fields: "run.duration × rates.ins_hz (truth and sensor samples per run), rates.filter_hz and run.variants (records per epoch)",
         });
     }
     if f.work.is_nan() || f.work > Footprint::MAX_WORK {
@@ -344,7 +344,9 @@ pub fn write(
             resolved
                 .variants
                 .iter()
-                .filter(|v| declared.contains(&v.id()) && v.measures(crate::sensors::GPS))
+                .filter(|v| {
+                    declared.contains(&v.id()) && resolved.nis_sensor.is_some_and(|k| v.measures(k))
+                })
                 .map(|v| v.id()),
         )
         .collect();

@@ -5,15 +5,12 @@
 //! `scenarios/paper.toml`, compiled in as [`PAPER_TOML`], so `Scenario::paper()` and that file
 //! cannot drift apart.
 //!
-//! Validation names the offending field (`rates.gps_hz: ...`) and never panics.
+//! Validation names the offending field (`sensor[1].rate_hz: ...`) and never panics.
 
-use kestrel_core::{DiscreteStep, Discretiser, VanLoan};
 use kestrel_filter::FormKind;
 use kestrel_ins::channel::BaroHold;
 use kestrel_ins::constants::EARTH_RADIUS;
-use kestrel_ins::conventional::ConventionalModel;
 use kestrel_ins::gains::{LoopGains, LoopOrder};
-use kestrel_ins::proposed::{AffineStep, ProposedModel};
 use kestrel_ins::sensors::check_sigma;
 use kestrel_ins::sensors::{Accelerometer, Barometer, Gps};
 use kestrel_ins::trajectory::{Segment, Trajectory};
@@ -21,11 +18,9 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 use crate::mechanization::{Assembled, CorePrior};
-use crate::sensors::{self, FaultSpec, Kinds, OutageSpec, SensorRef};
+use crate::sensors::{self, FaultSpec, Kinds, OutageSpec, SensorRef, SensorSpec};
 use crate::variant::{Mechanization, ResolvedVariant, Variant, VariantSpec};
-use kestrel_ins::aiding::baro::BaroSensor;
-use kestrel_ins::aiding::gps::GpsSensor;
-use kestrel_ins::aiding::{AidingSensor, SensorCommon};
+use kestrel_ins::aiding::{AidingSensor, Bias, SensorCommon};
 
 /// The default scenario, as shipped in `scenarios/paper.toml`.
 pub const PAPER_TOML: &str = include_str!("../../../scenarios/paper.toml");
@@ -117,28 +112,22 @@ impl Default for RunSpec {
     }
 }
 
-/// Sensor and integration rates.
+/// Integration and filter rates (each sensor's rate is its own `rate_hz`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Rates {
     /// INS and loop integration rate, Hz.
     pub ins_hz: f64,
-    /// Baro rate, Hz (also the filters' propagation and output rate).
-    pub baro_hz: f64,
-    /// GPS rate, Hz.
-    pub gps_hz: f64,
-    /// Time of the first GPS fix, s (a whole number of baro intervals; the paper gives no first
-    /// epoch): the fixes are at `gps_first + k / gps_hz`.
-    pub gps_first: f64,
+    /// The filters' propagation and output rate, Hz (the paper's filters step at the baro
+    /// rate); every sensor's rate divides it.
+    pub filter_hz: f64,
 }
 
 impl Default for Rates {
     fn default() -> Self {
         Self {
             ins_hz: 100.0,
-            baro_hz: 10.0,
-            gps_hz: 1.0,
-            gps_first: 0.0,
+            filter_hz: 10.0,
         }
     }
 }
@@ -211,21 +200,18 @@ pub struct Scenario {
     /// Loop gains.
     #[serde(rename = "loop")]
     pub loop_: LoopSpec,
-    /// Barometer.
-    pub baro: Barometer,
-    /// GPS.
-    pub gps: Gps,
     /// Accelerometer.
     pub accel: Accelerometer,
     /// Initial errors.
     pub initial: Initial,
     /// Trajectories.
     pub trajectory: Vec<TrajectorySpec>,
-    /// Aiding sensors beyond `baro` and `gps` (see [`crate::sensors`]).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub sensor: Vec<toml::Table>,
-    /// Declared variants (run when listed in `run.variants`).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    /// The aiding sensors (see [`crate::sensors`]); the paper's barometer and GPS if none is
+    /// given.
+    pub sensor: Vec<SensorSpec>,
+    /// Declared variants (run when listed in `run.variants`); the paper's six if none is
+    /// given. The paper's are known by name without a table, and a table of the same name
+    /// replaces one.
     pub variant: Vec<VariantSpec>,
     /// Sensor outages.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -241,8 +227,6 @@ impl Default for Scenario {
             run: RunSpec::default(),
             rates: Rates::default(),
             loop_: LoopSpec::default(),
-            baro: Barometer::paper(),
-            gps: Gps::paper(),
             accel: Accelerometer::paper(),
             initial: Initial::default(),
             trajectory: ["paper-1", "paper-2", "paper-3"]
@@ -252,8 +236,8 @@ impl Default for Scenario {
                     ..Default::default()
                 })
                 .collect(),
-            sensor: vec![],
-            variant: vec![],
+            sensor: SensorSpec::paper(),
+            variant: Variant::ALL.iter().map(|v| v.spec()).collect(),
             outage: vec![],
             fault: vec![],
         }
@@ -269,25 +253,39 @@ pub struct Resolved {
     pub gains: LoopGains,
     /// Variants, in order.
     pub variants: Vec<ResolvedVariant>,
-    /// The aiding sensors: `baro` ([`crate::sensors::BARO`]), `gps` ([`crate::sensors::GPS`]),
-    /// then the `[[sensor]]` tables in order.
+    /// The aiding sensors, in the order of the `[[sensor]]` tables.
     pub sensors: Vec<SensorRef>,
+    /// The sensor whose NIS the filters measuring it record per epoch: the first of kind
+    /// `gps`, if any.
+    pub nis_sensor: Option<usize>,
+    /// The paper's sensors as its hand-written models take them, when the scenario has them:
+    /// a sensor `baro` of kind `baro` with a Gauss-Markov bias and a scale factor, and a
+    /// sensor `gps` of kind `gps` with neither.
+    pub paper: Option<PaperSensors>,
     /// Numerical form.
     pub form: FormKind,
     /// Trajectories.
     pub trajectories: Vec<Trajectory>,
-    /// INS steps per baro interval.
+    /// INS steps per filter interval.
     pub ins_per_baro: usize,
-    /// Baro intervals per GPS interval.
-    pub baro_per_gps: usize,
-    /// The baro epoch of the first GPS fix (`rates.gps_first × rates.baro_hz`).
-    pub gps_first_epoch: usize,
-    /// Baro epochs in a run (the output epochs are `0..=baro_epochs`).
+    /// Filter epochs in a run (the output epochs are `0..=baro_epochs`).
     pub baro_epochs: usize,
-    /// The conventional filter's discrete step over a baro interval (Van Loan).
-    pub conventional_step: DiscreteStep<f64, 4>,
-    /// The proposed filter's step family `Φ(h) = Φ0 + h Φ1` over a baro interval.
-    pub proposed_step: AffineStep<f64, 5>,
+}
+
+/// The paper's barometer and GPS (table 1) as the hand-written models of
+/// [`kestrel_ins::conventional`] and [`kestrel_ins::proposed`] take them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperSensors {
+    /// The barometer (eq. 2).
+    pub baro: Barometer,
+    /// The GPS.
+    pub gps: Gps,
+    /// Index of `baro` in [`Resolved::sensors`].
+    pub baro_index: usize,
+    /// Index of `gps` in [`Resolved::sensors`].
+    pub gps_index: usize,
+    /// The filter epoch of the first GPS fix and the epochs between fixes.
+    pub gps_schedule: (usize, usize),
 }
 
 /// What a scenario will cost, estimated before it runs.
@@ -295,7 +293,7 @@ pub struct Resolved {
 pub struct Footprint {
     /// INS steps per run (`run.duration × rates.ins_hz`).
     pub samples: f64,
-    /// Output epochs per run (`run.duration × rates.baro_hz + 1`).
+    /// Output epochs per run (`run.duration × rates.filter_hz + 1`).
     pub epochs: f64,
     /// INS steps over the whole study (samples × variants × runs × trajectories).
     pub work: f64,
@@ -310,25 +308,13 @@ impl Footprint {
 }
 
 impl Resolved {
-    /// The index of the GPS fix taken at baro epoch `j`, if one is (`gps_first_epoch`, then
-    /// every `baro_per_gps` epochs).
-    pub fn gps_fix(&self, j: usize) -> Option<usize> {
-        (j >= self.gps_first_epoch && (j - self.gps_first_epoch).is_multiple_of(self.baro_per_gps))
-            .then(|| (j - self.gps_first_epoch) / self.baro_per_gps)
-    }
-
-    /// The baro epochs of the GPS fixes, in order.
-    pub fn gps_epochs(&self) -> impl Iterator<Item = usize> + '_ {
-        (self.gps_first_epoch..=self.baro_epochs).step_by(self.baro_per_gps)
-    }
-
     /// INS step, s.
     pub fn ins_dt(&self) -> f64 {
         1.0 / self.scenario.rates.ins_hz
     }
-    /// Baro (filter) step, s.
+    /// Filter step, s.
     pub fn baro_dt(&self) -> f64 {
-        1.0 / self.scenario.rates.baro_hz
+        1.0 / self.scenario.rates.filter_hz
     }
 
     /// The work and peak memory of the study on `threads` workers.
@@ -466,11 +452,9 @@ impl Scenario {
 
         let rt = &self.rates;
         positive("rates.ins_hz", rt.ins_hz)?;
-        positive("rates.baro_hz", rt.baro_hz)?;
-        positive("rates.gps_hz", rt.gps_hz)?;
-        let ins_per_baro = whole_ratio("rates.baro_hz", rt.ins_hz, rt.baro_hz)?;
-        let baro_per_gps = whole_ratio("rates.gps_hz", rt.baro_hz, rt.gps_hz)?;
-        let baro_epochs_f = r.duration * rt.baro_hz;
+        positive("rates.filter_hz", rt.filter_hz)?;
+        let ins_per_baro = whole_ratio("rates.filter_hz", rt.ins_hz, rt.filter_hz)?;
+        let baro_epochs_f = r.duration * rt.filter_hz;
         // Counts are converted to integers below: refuse what no integer arithmetic holds.
         let samples = baro_epochs_f * ins_per_baro as f64;
         if samples.is_nan() || samples > MAX_SAMPLES {
@@ -486,27 +470,12 @@ impl Scenario {
             return Err(invalid(
                 "run.duration",
                 format!(
-                    "must be a whole number of baro intervals (1/{} s)",
-                    rt.baro_hz
+                    "must be a whole number of filter intervals (1/{} s)",
+                    rt.filter_hz
                 ),
             ));
         }
         let baro_epochs = baro_epochs_f.round() as usize;
-        let first = rt.gps_first * rt.baro_hz;
-        if !(rt.gps_first.is_finite()
-            && rt.gps_first >= 0.0
-            && rt.gps_first <= r.duration
-            && (first - first.round()).abs() <= 1e-9 * first.max(1.0))
-        {
-            return Err(invalid(
-                "rates.gps_first",
-                format!(
-                    "must be a whole number of baro intervals (1 / {} s) in [0, run.duration], got {}",
-                    rt.baro_hz, rt.gps_first
-                ),
-            ));
-        }
-        let gps_first_epoch = first.round() as usize;
 
         let gains = match self.loop_.gains {
             Some([k1, k2, k3]) => {
@@ -518,10 +487,7 @@ impl Scenario {
                     .map_err(|e| invalid("loop.time_constant", e.to_string()))?
             }
         };
-        let b = &self.baro;
         // The sensor models validate their own parameters (one place), naming the field.
-        b.validate().map_err(ins_error)?;
-        self.gps.validate().map_err(ins_error)?;
         self.accel.validate().map_err(ins_error)?;
         for (name, v) in [
             ("initial.height_sigma", self.initial.height_sigma),
@@ -530,28 +496,7 @@ impl Scenario {
         ] {
             check_sigma(name, v).map_err(ins_error)?;
         }
-        let bdt = 1.0 / rt.baro_hz;
-        let conventional_step = VanLoan
-            .discretise_model(&ConventionalModel::new(b, &self.accel), &(), bdt)
-            .map_err(|e| {
-                invalid(
-                    "baro.bias_tau, baro.bias_driving_sigma, accel.noise_sigma, rates.baro_hz",
-                    format!("the conventional filter's model cannot be discretised: {e}"),
-                )
-            })?
-            .step;
-        let proposed_step = ProposedModel::new(gains, b, &self.accel, bdt)
-            .affine_step(bdt)
-            .map_err(|e| {
-                invalid(
-                    if self.loop_.gains.is_some() {
-                        "loop.gains"
-                    } else {
-                        "loop.time_constant"
-                    },
-                    format!("the proposed filter's model cannot be discretised: {e}"),
-                )
-            })?;
+        let bdt = 1.0 / rt.filter_hz;
 
         if self.trajectory.is_empty() {
             return Err(invalid("trajectory", "give at least one [[trajectory]]"));
@@ -638,29 +583,73 @@ impl Scenario {
         }
         let sensors = self.sensors(kinds, bdt, r.duration)?;
         let variants = self.variants(&sensors, gains, bdt)?;
+        let nis_sensor = sensors.iter().position(|s| s.kind() == "gps");
+        let paper = PaperSensors::find(&sensors, bdt);
         Ok(Resolved {
             scenario: self.clone(),
             sensors,
+            nis_sensor,
+            paper,
             gains,
             variants,
             form,
             trajectories,
             ins_per_baro,
-            baro_per_gps,
-            gps_first_epoch,
             baro_epochs,
-            conventional_step,
-            proposed_step,
         })
     }
 }
 
-/// Where a sensor is declared, for error messages: `baro`, `gps` or `sensor[i]`.
+/// Where sensor `index` is declared, for error messages: `sensor[index]`.
 pub fn sensor_field(index: usize) -> String {
-    match index {
-        sensors::BARO => "baro".into(),
-        sensors::GPS => "gps".into(),
-        k => format!("sensor[{}]", k - 2),
+    format!("sensor[{index}]")
+}
+
+impl PaperSensors {
+    /// The paper's sensors among `sensors`, if they are there (see [`Resolved::paper`]);
+    /// `dt` is the filter step.
+    fn find(sensors: &[SensorRef], dt: f64) -> Option<Self> {
+        let named = |name: &str, kind: &str| {
+            sensors
+                .iter()
+                .position(|s| s.name() == name && s.kind() == kind)
+        };
+        let (baro_index, gps_index) = (named("baro", "baro")?, named("gps", "gps")?);
+        let (b, g) = (sensors[baro_index].common(), sensors[gps_index].common());
+        let Bias::GaussMarkov {
+            tau,
+            driving_sigma,
+            initial_sigma,
+        } = b.bias
+        else {
+            return None;
+        };
+        let baro = Barometer {
+            noise_sigma: b.noise_sigma,
+            bias_tau: tau,
+            bias_driving_sigma: driving_sigma,
+            bias_initial_sigma: initial_sigma,
+            scale_sigma: b.scale_sigma?,
+        };
+        // The paper's baro reads at every filter step from the start; its GPS has no error
+        // state.
+        let every_step = kestrel_ins::aiding::schedule(b, dt).ok()? == (0, 1);
+        (every_step && g.bias == Bias::None && g.scale_sigma.is_none()).then_some(())?;
+        Some(Self {
+            baro,
+            gps: Gps {
+                noise_sigma: g.noise_sigma,
+            },
+            baro_index,
+            gps_index,
+            gps_schedule: kestrel_ins::aiding::schedule(g, dt).ok()?,
+        })
+    }
+
+    /// Whether a GPS fix is taken at filter epoch `j`.
+    pub fn gps_fix(&self, j: usize) -> bool {
+        let (first, every) = self.gps_schedule;
+        j >= first && (j - first).is_multiple_of(every)
     }
 }
 
@@ -690,23 +679,23 @@ impl Scenario {
         dt: f64,
         duration: f64,
     ) -> Result<Vec<SensorRef>, ScenarioError> {
-        let mut names = vec!["baro".to_string(), "gps".to_string()];
+        if self.sensor.is_empty() {
+            return Err(invalid(
+                "sensor",
+                "declare at least one [[sensor]] (without any, the scenario has the paper's baro and gps)",
+            ));
+        }
+        let mut names: Vec<String> = Vec::new();
         for (i, t) in self.sensor.iter().enumerate() {
             let field = format!("sensor[{i}].name");
-            let name = t
-                .get("name")
-                .and_then(|v| v.as_str())
-                .ok_or_else(|| invalid(&field, "required, a string"))?;
-            check_name(&field, name)?;
-            if names.iter().any(|n| n == name) {
+            check_name(&field, &t.name)?;
+            if names.contains(&t.name) {
                 return Err(invalid(
                     &field,
-                    format!(
-                        "{name:?} is taken (`baro` and `gps` are the [baro] and [gps] tables' sensors; names are unique)"
-                    ),
+                    format!("{:?} is declared twice; names are unique", t.name),
                 ));
             }
-            names.push(name.to_string());
+            names.push(t.name.clone());
         }
         let index = |field: String, name: &str| {
             names.iter().position(|n| n == name).ok_or_else(|| {
@@ -735,16 +724,8 @@ impl Scenario {
                 .map_err(|(key, m)| invalid(format!("fault[{i}].{key}"), m))?;
             faults[k].push(fault);
         }
-        let rt = &self.rates;
-        let mut baro = BaroSensor::from_paper("baro", &self.baro, rt.baro_hz);
-        baro.common.outages = std::mem::take(&mut outages[sensors::BARO]);
-        baro.common.faults = std::mem::take(&mut faults[sensors::BARO]);
-        let mut gps = GpsSensor::from_paper("gps", &self.gps, rt.gps_hz, rt.gps_first);
-        gps.common.outages = std::mem::take(&mut outages[sensors::GPS]);
-        gps.common.faults = std::mem::take(&mut faults[sensors::GPS]);
-        let mut out: Vec<SensorRef> = vec![Arc::new(baro), Arc::new(gps)];
-        for (i, t) in self.sensor.iter().enumerate() {
-            let k = i + 2;
+        let mut out: Vec<SensorRef> = Vec::with_capacity(self.sensor.len());
+        for (k, t) in self.sensor.iter().enumerate() {
             let s = sensors::build(
                 kinds,
                 t,
@@ -753,9 +734,9 @@ impl Scenario {
             )
             .map_err(|(key, m)| {
                 let field = if key.is_empty() {
-                    format!("sensor[{i}]")
+                    format!("sensor[{k}]")
                 } else {
-                    format!("sensor[{i}].{key}")
+                    format!("sensor[{k}].{key}")
                 };
                 invalid(field, format!("({}) {m}", names[k]))
             })?;
@@ -770,16 +751,17 @@ impl Scenario {
                 }
                 other => invalid(sensor_field(k), other.to_string()),
             })?;
-            if k >= 2 {
-                kestrel_ins::aiding::schedule(c, dt).map_err(|e| match e {
-                    kestrel_ins::InsError::InvalidParameter { name, reason } => {
-                        invalid(named(name), reason)
-                    }
-                    other => invalid(sensor_field(k), other.to_string()),
-                })?;
-                if c.first > duration {
-                    return Err(invalid(named("first"), "after the end of the run"));
+            kestrel_ins::aiding::schedule(c, dt).map_err(|e| match e {
+                kestrel_ins::InsError::InvalidParameter { name, reason } => {
+                    invalid(named(name), reason)
                 }
+                other => invalid(sensor_field(k), other.to_string()),
+            })?;
+            if !(c.first >= 0.0 && c.first <= duration) {
+                return Err(invalid(
+                    named("first"),
+                    format!("must be in [0, run.duration], got {}", c.first),
+                ));
             }
         }
         Ok(out)
@@ -799,17 +781,8 @@ impl Scenario {
         for (k, v) in self.variant.iter().enumerate() {
             let field = format!("variant[{k}].name");
             check_name(&field, &v.name)?;
-            if Variant::from_id(&v.name).is_some() {
-                return Err(invalid(field, format!("{:?} is a preset's name", v.name)));
-            }
             if self.variant[..k].iter().any(|w| w.name == v.name) {
                 return Err(invalid(field, format!("{:?} is declared twice", v.name)));
-            }
-            if !r.variants.contains(&v.name) {
-                return Err(invalid(
-                    field,
-                    format!("{:?} is declared but not listed in run.variants", v.name),
-                ));
             }
         }
         let i = &self.initial;
@@ -821,15 +794,24 @@ impl Scenario {
                     format!("{id:?} is listed twice"),
                 ));
             }
-            let (spec, preset, at) = match Variant::from_id(id) {
-                Some(p) => (p.spec(), Some(p), format!("run.variants[{n}]")),
-                None => match self.variant.iter().position(|v| &v.name == id) {
-                    Some(k) => (self.variant[k].clone(), None, format!("variant[{k}]")),
+            // A declared variant first (it may replace a preset of its name), then a preset.
+            // Either is the paper's variant only if its specification is the preset's.
+            let (spec, at) = match self.variant.iter().position(|v| &v.name == id) {
+                Some(k) => (self.variant[k].clone(), format!("variant[{k}]")),
+                None => match Variant::from_id(id) {
+                    Some(p) => (p.spec(), format!("run.variants[{n}]")),
                     None => {
-                        let known: Vec<&str> = Variant::ALL
+                        let declared: Vec<&str> =
+                            self.variant.iter().map(|v| v.name.as_str()).collect();
+                        let known: Vec<&str> = declared
                             .iter()
-                            .map(|v| v.id())
-                            .chain(self.variant.iter().map(|v| v.name.as_str()))
+                            .copied()
+                            .chain(
+                                Variant::ALL
+                                    .iter()
+                                    .map(|v| v.id())
+                                    .filter(|p| !declared.contains(p)),
+                            )
                             .collect();
                         return Err(invalid(
                             format!("run.variants[{n}]"),
@@ -838,6 +820,8 @@ impl Scenario {
                     }
                 },
             };
+            let preset = Variant::from_id(id).filter(|p| p.spec() == spec);
+            let declared = at.starts_with("variant[");
             let find = |field: String, name: &str| {
                 sensors
                     .iter()
@@ -852,10 +836,10 @@ impl Scenario {
             };
             let mut measured = Vec::new();
             for (m, name) in spec.sensors.iter().enumerate() {
-                let field = if preset.is_some() {
-                    at.clone()
-                } else {
+                let field = if declared {
                     format!("{at}.sensors[{m}]")
+                } else {
+                    at.clone()
                 };
                 let k = find(field.clone(), name)?;
                 if measured.contains(&k) {
@@ -873,10 +857,10 @@ impl Scenario {
             let input = match spec.mechanization {
                 Mechanization::Conventional => None,
                 Mechanization::Proposed | Mechanization::Loop => {
-                    let field = if preset.is_some() {
-                        at.clone()
-                    } else {
+                    let field = if declared {
                         format!("{at}.input")
+                    } else {
+                        at.clone()
                     };
                     let k = find(field.clone(), &spec.input)?;
                     if sensors[k].kind() != "baro" {
@@ -928,10 +912,10 @@ impl Scenario {
                 measured.iter().map(|&k| (k, &*sensors[k])).collect();
             let mut fields = match spec.mechanization {
                 Mechanization::Conventional => {
-                    vec!["accel.noise_sigma, initial.*, rates.baro_hz".to_string()]
+                    vec!["accel.noise_sigma, initial.*, rates.filter_hz".to_string()]
                 }
                 _ => vec![
-                    "loop.time_constant or loop.gains, accel.*, initial.*, rates.baro_hz"
+                    "loop.time_constant or loop.gains, accel.*, initial.*, rates.filter_hz"
                         .to_string(),
                 ],
             };
@@ -954,9 +938,8 @@ impl Scenario {
                     &with,
                     dt,
                 )),
-                Mechanization::Proposed => {
-                    let k = input.unwrap_or(sensors::BARO);
-                    Some(Assembled::proposed(
+                Mechanization::Proposed => input.map(|k| {
+                    Assembled::proposed(
                         &CorePrior {
                             height: i.height_sigma.powi(2),
                             velocity: i.velocity_sigma.powi(2),
@@ -971,8 +954,8 @@ impl Scenario {
                         (k, &*sensors[k]),
                         &with,
                         dt,
-                    ))
-                }
+                    )
+                }),
             }
             .transpose()
             .map_err(|e| {

@@ -1,11 +1,12 @@
-//! The study's aiding sensors: the `[baro]` and `[gps]` tables (sensors `baro` and `gps`, the
-//! paper's), the `[[sensor]]` tables of any registered kind, and the `[[outage]]` and
-//! `[[fault]]` events that apply to any of them by name.
+//! The study's aiding sensors: the `[[sensor]]` tables of any registered kind, and the
+//! `[[outage]]` and `[[fault]]` events that apply to any of them by name. A scenario without
+//! `[[sensor]]` tables has the paper's two ([`SensorSpec::paper`]): the barometer `baro` and
+//! the GPS `gps`; a scenario with any declares all of its sensors.
 //!
-//! A `[[sensor]]` table has the keys every sensor shares — `name`, `kind`, `rate_hz`,
-//! `first`, `noise_sigma`, `bias`, `scale_sigma` ([`kestrel_ins::aiding::SensorCommon`]) —
-//! and its kind's own keys, which the kind's builder reads (unknown keys are errors either
-//! way). A user's crate adds a kind with [`Kinds::with`] and resolves its scenarios with
+//! A `[[sensor]]` table ([`SensorSpec`]) has the keys every sensor shares — `name`, `kind`,
+//! `rate_hz`, `first`, `noise_sigma`, `bias`, `scale_sigma`
+//! ([`kestrel_ins::aiding::SensorCommon`]) — and its kind's own keys, which the kind's
+//! builder reads (unknown keys are errors either way). A user's crate adds a kind with [`Kinds::with`] and resolves its scenarios with
 //! [`crate::Scenario::resolve_with`]; no fork.
 
 use std::collections::BTreeMap;
@@ -16,12 +17,8 @@ use kestrel_ins::aiding::gps::GpsSensor;
 use kestrel_ins::aiding::radar::{RadarAltimeter, Terrain};
 use kestrel_ins::aiding::velocity::VelocitySensor;
 use kestrel_ins::aiding::{AidingSensor, Bias, Fault, SensorCommon};
+use kestrel_ins::sensors::{Barometer, Gps};
 use serde::{Deserialize, Serialize};
-
-/// Index of the sensor the `[baro]` table defines (the loop's default input).
-pub const BARO: usize = 0;
-/// Index of the sensor the `[gps]` table defines (whose NIS every filter records).
-pub const GPS: usize = 1;
 
 /// A kind's builder: the shared parameters and the table's remaining (kind-specific) keys.
 /// An error is `(key, message)`.
@@ -123,32 +120,63 @@ impl Kinds {
     }
 }
 
-/// The keys every `[[sensor]]` table shares.
+/// A `[[sensor]]` table: the keys every sensor shares ([`SensorCommon`]) and its kind's own
+/// keys (`extra`, read by the kind's builder, which refuses any it does not know).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct CommonSpec {
+pub struct SensorSpec {
+    /// Unique name (it names the sensor's states, statistics and outputs).
     pub name: String,
+    /// Kind, one of [`Kinds::names`].
     pub kind: String,
+    /// Reading rate, Hz (it divides `rates.filter_hz`).
     pub rate_hz: f64,
+    /// Time of the first reading, s (a whole number of filter intervals).
     #[serde(default)]
     pub first: f64,
+    /// White noise, 1σ per reading, in the sensor's unit.
     pub noise_sigma: f64,
+    /// Bias model.
     #[serde(default)]
     pub bias: Bias,
-    #[serde(default)]
+    /// Scale-factor error, 1σ (none: no scale-factor state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale_sigma: Option<f64>,
+    /// The kind's own keys.
+    #[serde(flatten)]
+    pub extra: Table,
 }
 
-/// The keys of [`CommonSpec`] (split from a kind's own keys).
-pub(crate) const COMMON_KEYS: [&str; 7] = [
-    "name",
-    "kind",
-    "rate_hz",
-    "first",
-    "noise_sigma",
-    "bias",
-    "scale_sigma",
-];
+impl SensorSpec {
+    /// The table of a sensor with the shared parameters `c` of kind `kind` and no keys of
+    /// its own (outages and faults are `[[outage]]` and `[[fault]]` tables, not kept here).
+    pub fn of(kind: &str, c: &SensorCommon) -> Self {
+        Self {
+            name: c.name.clone(),
+            kind: kind.into(),
+            rate_hz: c.rate_hz,
+            first: c.first,
+            noise_sigma: c.noise_sigma,
+            bias: c.bias,
+            scale_sigma: c.scale_sigma,
+            extra: Table::new(),
+        }
+    }
+
+    /// The paper's two sensors (table 1): the barometer `baro` at 10 Hz with its first-order
+    /// Gauss-Markov bias and scale factor (eq. 2), and the GPS `gps` at 1 Hz from `t = 0`.
+    pub fn paper() -> Vec<Self> {
+        vec![
+            Self::of(
+                "baro",
+                &BaroSensor::from_paper("baro", &Barometer::paper(), 10.0).common,
+            ),
+            Self::of(
+                "gps",
+                &GpsSensor::from_paper("gps", &Gps::paper(), 1.0, 0.0).common,
+            ),
+        ]
+    }
+}
 
 /// An `[[outage]]`: the sensor delivers nothing in `[start, end)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -210,20 +238,10 @@ impl FaultSpec {
 /// Builds the sensor of one `[[sensor]]` table with `kinds`; errors are `(key, message)`.
 pub(crate) fn build(
     kinds: &Kinds,
-    table: &toml::Table,
+    spec: &SensorSpec,
     outages: Vec<[f64; 2]>,
     faults: Vec<Fault>,
 ) -> Result<Box<dyn AidingSensor>, (String, String)> {
-    let (mut common, mut extra) = (toml::Table::new(), toml::Table::new());
-    for (k, v) in table {
-        if COMMON_KEYS.contains(&k.as_str()) {
-            common.insert(k.clone(), v.clone());
-        } else {
-            extra.insert(k.clone(), v.clone());
-        }
-    }
-    let spec = CommonSpec::deserialize(toml::Value::Table(common))
-        .map_err(|e| ("".to_string(), e.message().to_string()))?;
     let build = kinds.get(&spec.kind).ok_or_else(|| {
         (
             "kind".to_string(),
@@ -236,7 +254,7 @@ pub(crate) fn build(
     })?;
     build(
         SensorCommon {
-            name: spec.name,
+            name: spec.name.clone(),
             rate_hz: spec.rate_hz,
             first: spec.first,
             noise_sigma: spec.noise_sigma,
@@ -245,7 +263,7 @@ pub(crate) fn build(
             outages,
             faults,
         },
-        extra,
+        spec.extra.clone(),
     )
 }
 

@@ -440,14 +440,14 @@ pub fn schedule(c: &SensorCommon, dt: f64) -> Result<(usize, usize), InsError> {
     {
         return Err(InsError::InvalidParameter {
             name: "rate_hz",
-            reason: "must divide the filter rate (rates.baro_hz) by a whole number",
+            reason: "must divide the filter rate (rates.filter_hz) by a whole number",
         });
     }
     let first = c.first / dt;
     if !(first.is_finite() && (first - first.round()).abs() <= 1e-9 * first.max(1.0)) {
         return Err(InsError::InvalidParameter {
             name: "first",
-            reason: "must be a whole number of filter intervals (1 / rates.baro_hz)",
+            reason: "must be a whole number of filter intervals (1 / rates.filter_hz)",
         });
     }
     Ok((first.round() as usize, every.round() as usize))
