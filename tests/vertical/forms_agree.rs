@@ -37,3 +37,51 @@ fn every_form_gives_the_same_monte_carlo_result() {
         }
     }
 }
+
+/// A declared feedforward variant is a forms-lab case under its own name, replayed through
+/// the experiment's loop with its assembled model: seven states whose names reach the report,
+/// and every form in f64 within the bound above of the double-double reference (the same
+/// argument: `κ(P)` below 1e9, so `64 ε κ ≈ 1.4e-5`).
+#[test]
+fn a_declared_feedforward_variant_is_a_lab_case_with_its_state_names() {
+    use kestrel::lab::{Config, Precision};
+    use kestrel::vertical::VariantSpec;
+    let mut sc = Scenario::from_toml(include_str!("../../scenarios/radar.toml")).unwrap();
+    sc.variant.push(VariantSpec {
+        name: "proposed-radar-ff".into(),
+        sensors: vec!["gps".into(), "radar".into()],
+        ..kestrel::vertical::Variant::ProposedFeedforward.spec()
+    });
+    sc.run.variants = vec!["proposed-feedback".into(), "proposed-radar-ff".into()];
+    sc.run.duration = 60.0;
+    sc.run.windows = vec![[0.0, 60.0]];
+    sc.trajectory.truncate(1);
+    let r = sc.resolve().unwrap();
+    let cfg = Config {
+        precisions: vec![Precision::F64],
+        ..Config::default()
+    };
+    let cases = kestrel::vertical::forms::cases(&r, &cfg, |_| true).unwrap();
+    // The feedback variant is not a fixed problem; the declared one is the only case.
+    assert_eq!(cases.len(), 1);
+    assert_eq!(cases[0].id, "proposed-radar-ff");
+    let report = &cases[0].points[0].report;
+    assert_eq!((report.n, report.epochs), (7, 601));
+    let names = [
+        "δh",
+        "δv",
+        "δa",
+        "baro.bias",
+        "baro.scale",
+        "radar.bias",
+        "radar.scale",
+    ];
+    let tol = 64.0 * f64::EPSILON * 1e9;
+    assert!(!report.rows.is_empty());
+    for row in &report.rows {
+        assert!(row.failure.is_none(), "{}: {:?}", row.label(), row.failure);
+        assert!(row.max_rel_p < tol, "{}: {}", row.label(), row.max_rel_p);
+        let (state, _) = row.worst_variance.as_ref().unwrap();
+        assert!(names.contains(&state.as_str()), "{}: {state}", row.label());
+    }
+}

@@ -164,9 +164,9 @@ fn the_first_gps_fix_is_a_key() {
         (p.gps_fix(0), p.gps_fix(10), p.gps_fix(15), p.gps_fix(20)),
         (false, true, false, true)
     );
-    let fixes = (0..=r.baro_epochs).filter(|&j| p.gps_fix(j));
+    let mut fixes = (0..=r.baro_epochs).filter(|&j| p.gps_fix(j));
     assert_eq!(fixes.clone().count(), 600);
-    assert_eq!(fixes.last(), Some(6000));
+    assert_eq!(fixes.next_back(), Some(6000));
     // The default: a fix at t = 0 and every second after, 601 in all.
     let d = Scenario::default().resolve().unwrap();
     let p = d.paper.unwrap();

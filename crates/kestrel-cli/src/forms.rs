@@ -23,8 +23,9 @@ pub struct FormsOptions {
     /// Shorten the long cases 50× (what CI runs).
     #[arg(long)]
     reduced: bool,
-    /// Run the paper's filters (feedforward) over this scenario's trajectories instead of the
-    /// catalogue (run 0 of its seed).
+    /// Run this scenario's feedforward filters (the paper's as `paper-conventional` and
+    /// `paper-proposed`, any other under its variant's name) over its trajectories instead of
+    /// the catalogue (run 0 of its seed).
     #[arg(long, conflicts_with_all = ["case", "list"])]
     scenario: Option<PathBuf>,
     /// Also write forms.md, forms.json, forms.csv and figures into this directory (the same
@@ -131,6 +132,15 @@ pub fn forms(o: &FormsOptions) -> Result<(), Failure> {
         let wanted = |id: &str| o.case.as_deref().is_none_or(|c| c == id);
         let paper_reports = kestrel_vertical::forms::cases(resolved, &cfg, wanted)
             .map_err(|e| Failure::Runtime(e.to_string()))?;
+        if paper_reports.is_empty() && o.scenario.is_some() {
+            return Err(Failure::Usage(
+                "the scenario has no variant the lab can replay: it takes filters with \
+                 feedforward compensation and linearise = \"navigation\" (feedback and the EKF \
+                 linearisation feed each form's own estimate back, so the forms would not see \
+                 the same inputs)"
+                    .into(),
+            ));
+        }
         note(&format!(
             "paper filters: {:.1} s",
             t.elapsed().as_secs_f64()

@@ -79,34 +79,40 @@ fn fold<E: std::error::Error>(
 /// write outside the layout ([`RunRecord::check`]).
 ///
 /// ```
-/// use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank, Settings, run};
+/// use kestrel_sim::{ChannelId, Experiment, Layout, RunRecord, SeedBank, Settings, VariantId, run};
 /// use rand::Rng;
 ///
-/// /// One variant, one channel, two epochs: errors drawn from N(0, 1)-ish uniform noise.
-/// struct Coin;
+/// /// One variant, one channel, two epochs: errors drawn from N(0, 1)-ish uniform noise. The
+/// /// layout is built once; its handles address the record.
+/// struct Coin {
+///     layout: Layout,
+///     coin: VariantId,
+///     x: ChannelId,
+/// }
+/// impl Coin {
+///     fn new() -> Self {
+///         let mut layout = Layout::new(vec![0.0, 1.0]);
+///         let coin = layout.add_variant("coin", 0, 0);
+///         let x = layout.add_channel("x", "m");
+///         Self { layout, coin, x }
+///     }
+/// }
 /// impl Experiment for Coin {
 ///     type Error = std::convert::Infallible;
 ///     fn layout(&self) -> Layout {
-///         Layout {
-///             variants: vec!["coin".into()],
-///             channels: vec![Channel { name: "x".into(), unit: "m".into() }],
-///             times: vec![0.0, 1.0],
-///             nees_dof: vec![0],
-///             nis_dof: vec![0],
-///             run_stats: vec![],
-///         }
+///         self.layout.clone()
 ///     }
 ///     fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), Self::Error> {
 ///         let mut rng = seeds.rng(1);
 ///         for k in 0..2 {
-///             out.set(0, 0, k, rng.random_range(-1.0..1.0), 1.0 / 3.0);
+///             out.set(self.coin, self.x, k, rng.random_range(-1.0..1.0), 1.0 / 3.0);
 ///         }
 ///         Ok(())
 ///     }
 /// }
 ///
 /// let settings = Settings { runs: 400, seed: 7, threads: 2, windows: vec![(0.0, 1.0)] };
-/// let summary = run(&Coin, &settings, |_, _| {})?;
+/// let summary = run(&Coin::new(), &settings, |_, _| {})?;
 /// // A uniform error on [-1, 1] has RMS 1/sqrt(3) ≈ 0.577; 800 samples put the estimate
 /// // within a few percent.
 /// let w = summary.window("coin", "x", 0).unwrap();
@@ -204,11 +210,20 @@ mod tests {
             if self.fail.contains(&r) {
                 return Err(ToyError);
             }
-            out.set(0, 0, 0, r as f64, 1.0);
-            out.set(0, 0, 1, r as f64 * 0.5, 1.0);
-            out.set_nees(0, 0, 1.0);
-            out.set_nees(0, 1, 1.0);
+            let (v, c) = ids(&self.layout());
+            out.set(v, c, 0, r as f64, 1.0);
+            out.set(v, c, 1, r as f64 * 0.5, 1.0);
+            out.set_nees(v, 0, 1.0);
+            out.set_nees(v, 1, 1.0);
             Ok(())
+        }
+    }
+
+    /// The toy layout's variant and channel.
+    fn ids(layout: &Layout) -> (crate::VariantId, crate::ChannelId) {
+        match (layout.variant("v"), layout.channel("c")) {
+            (Some(v), Some(c)) => (v, c),
+            _ => unreachable!("the toy layout has variant v and channel c"),
         }
     }
 
@@ -263,12 +278,16 @@ mod tests {
             Toy { fail: vec![] }.layout()
         }
         fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), ToyError> {
-            out.set(0, 0, 0, 1.0, 1.0);
+            let (v, c) = ids(&self.layout());
+            out.set(v, c, 0, 1.0, 1.0);
             if seeds.run != 3 {
-                out.set(0, 0, 1, 1.0, 1.0);
+                out.set(v, c, 1, 1.0, 1.0);
             }
             if self.misindex && seeds.run == 2 {
-                out.set(1, 0, 0, 1.0, 1.0);
+                // A handle of another layout: its second variant is not in this one.
+                let mut other = self.layout();
+                let w = other.add_variant("w", 0, 0);
+                out.set(w, c, 0, 1.0, 1.0);
             }
             Ok(())
         }

@@ -34,6 +34,6 @@ pub fn available_memory() -> f64 {
 }
 
 pub use engine::{CHUNK, Experiment, SimError, run};
-pub use record::{Channel, Layout, RecordError, RunRecord, Settings};
+pub use record::{Channel, ChannelId, Layout, RecordError, RunRecord, Settings, StatId, VariantId};
 pub use seed::SeedBank;
 pub use stats::Summary;

@@ -29,9 +29,113 @@ pub struct Layout {
 }
 
 impl Layout {
+    /// A layout over the epochs `times`, with no variant, channel or statistic yet: add them
+    /// with [`Layout::add_variant`], [`Layout::add_channel`] and [`Layout::add_run_stat`],
+    /// which give their handles.
+    pub fn new(times: Vec<f64>) -> Self {
+        Self {
+            variants: Vec::new(),
+            channels: Vec::new(),
+            times,
+            nees_dof: Vec::new(),
+            nis_dof: Vec::new(),
+            run_stats: Vec::new(),
+        }
+    }
+
+    /// Adds a variant with its NEES degrees of freedom (0: no filter) and the dimension of
+    /// the measurement whose NIS it records per epoch (0: none).
+    pub fn add_variant(
+        &mut self,
+        name: impl Into<String>,
+        nees_dof: usize,
+        nis_dof: usize,
+    ) -> VariantId {
+        self.variants.push(name.into());
+        self.nees_dof.push(nees_dof);
+        self.nis_dof.push(nis_dof);
+        VariantId(self.variants.len() - 1)
+    }
+
+    /// Adds a channel recorded for every variant.
+    pub fn add_channel(&mut self, name: impl Into<String>, unit: impl Into<String>) -> ChannelId {
+        self.channels.push(Channel {
+            name: name.into(),
+            unit: unit.into(),
+        });
+        ChannelId(self.channels.len() - 1)
+    }
+
+    /// Adds a per-run statistic each variant may record.
+    pub fn add_run_stat(&mut self, name: impl Into<String>) -> StatId {
+        self.run_stats.push(name.into());
+        StatId(self.run_stats.len() - 1)
+    }
+
     /// Number of values per (variant, channel).
     pub fn epochs(&self) -> usize {
         self.times.len()
+    }
+
+    /// The handle of the variant named `name`.
+    pub fn variant(&self, name: &str) -> Option<VariantId> {
+        self.variants.iter().position(|v| v == name).map(VariantId)
+    }
+
+    /// The handles of the variants, in the layout's order.
+    pub fn variant_ids(&self) -> impl ExactSizeIterator<Item = VariantId> + use<> {
+        (0..self.variants.len()).map(VariantId)
+    }
+
+    /// The handle of the channel named `name`.
+    pub fn channel(&self, name: &str) -> Option<ChannelId> {
+        self.channels
+            .iter()
+            .position(|c| c.name == name)
+            .map(ChannelId)
+    }
+
+    /// The handles of the per-run statistics, in the layout's order.
+    pub fn run_stat_ids(&self) -> impl ExactSizeIterator<Item = StatId> + use<> {
+        (0..self.run_stats.len()).map(StatId)
+    }
+
+    /// The handle of the per-run statistic named `name`.
+    pub fn run_stat(&self, name: &str) -> Option<StatId> {
+        self.run_stats.iter().position(|s| s == name).map(StatId)
+    }
+}
+
+/// A variant of a [`Layout`], from [`Layout::variant`] or [`Layout::variant_ids`]: a record's
+/// writes take handles, not bare indices, so that a variant cannot be passed for a channel or a
+/// statistic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct VariantId(usize);
+
+/// A channel of a [`Layout`], from [`Layout::channel`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ChannelId(usize);
+
+/// A per-run statistic of a [`Layout`], from [`Layout::run_stat`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct StatId(usize);
+
+impl VariantId {
+    /// The variant's position in [`Layout::variants`].
+    pub fn index(self) -> usize {
+        self.0
+    }
+}
+impl ChannelId {
+    /// The channel's position in [`Layout::channels`].
+    pub fn index(self) -> usize {
+        self.0
+    }
+}
+impl StatId {
+    /// The statistic's position in [`Layout::run_stats`].
+    pub fn index(self) -> usize {
+        self.0
     }
 }
 
@@ -148,10 +252,19 @@ impl RunRecord {
     fn refuse(&mut self, what: &'static str, variant: usize, index: usize, epoch: usize) {
         self.misindexed.get_or_insert((what, variant, index, epoch));
     }
-    /// Records an error and its predicted variance (a write outside the layout is refused
-    /// and reported by [`RunRecord::check`]).
+    /// Records an error and its predicted variance (a write outside the layout, with a
+    /// handle of another layout or an epoch beyond it, is refused and reported by
+    /// [`RunRecord::check`]).
     #[inline]
-    pub fn set(&mut self, variant: usize, channel: usize, epoch: usize, error: f64, variance: f64) {
+    pub fn set(
+        &mut self,
+        variant: VariantId,
+        channel: ChannelId,
+        epoch: usize,
+        error: f64,
+        variance: f64,
+    ) {
+        let (variant, channel) = (variant.0, channel.0);
         if variant >= self.variants || channel >= self.channels || epoch >= self.epochs {
             return self.refuse("error", variant, channel, epoch);
         }
@@ -161,7 +274,8 @@ impl RunRecord {
     }
     /// Records a NEES value.
     #[inline]
-    pub fn set_nees(&mut self, variant: usize, epoch: usize, nees: f64) {
+    pub fn set_nees(&mut self, variant: VariantId, epoch: usize, nees: f64) {
+        let variant = variant.0;
         if variant >= self.variants || epoch >= self.epochs {
             return self.refuse("nees", variant, 0, epoch);
         }
@@ -169,15 +283,17 @@ impl RunRecord {
     }
     /// Records the NIS of an update at an epoch.
     #[inline]
-    pub fn set_nis(&mut self, variant: usize, epoch: usize, nis: f64) {
+    pub fn set_nis(&mut self, variant: VariantId, epoch: usize, nis: f64) {
+        let variant = variant.0;
         if variant >= self.variants || epoch >= self.epochs {
             return self.refuse("nis", variant, 0, epoch);
         }
         self.nis[variant * self.epochs + epoch] = nis;
     }
-    /// Records per-run statistic `stat` (an index into `Layout::run_stats`) of a variant.
+    /// Records per-run statistic `stat` of a variant.
     #[inline]
-    pub fn set_run_stat(&mut self, variant: usize, stat: usize, value: f64) {
+    pub fn set_run_stat(&mut self, variant: VariantId, stat: StatId, value: f64) {
+        let (variant, stat) = (variant.0, stat.0);
         let n = self.run_stat.len() / self.variants.max(1);
         if variant >= self.variants || stat >= n {
             return self.refuse("run statistic", variant, stat, 0);

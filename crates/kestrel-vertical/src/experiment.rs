@@ -20,7 +20,7 @@ use kestrel_ins::channel::{DampingLoop, VerticalChannel};
 use kestrel_ins::constants::gravity;
 use kestrel_ins::sensors::Accelerometer;
 use kestrel_ins::trajectory::{Trajectory, TruthSamples};
-use kestrel_sim::{Channel, Experiment, Layout, RunRecord, SeedBank};
+use kestrel_sim::{ChannelId, Experiment, Layout, RunRecord, SeedBank, StatId, VariantId};
 use nalgebra::{Matrix1, SMatrix, SVector, Vector1};
 
 use crate::mechanization::{BlockAt, FreeInertial, LoopNavigator, Navigator, with_states};
@@ -75,27 +75,27 @@ struct Innovations {
 }
 
 impl Innovations {
-    /// Records the statistics of [`SENSOR_STATS`] from `first`, the index of this sensor's
-    /// first statistic.
-    fn record(&self, v: usize, first: usize, gated: bool, out: &mut RunRecord) {
+    /// Records the statistics of [`SENSOR_STATS`] into `ids`, this sensor's handles of them.
+    fn record(&self, v: VariantId, ids: &[StatId; 5], gated: bool, out: &mut RunRecord) {
         use kestrel_analysis::consistency::{autocorrelation_test, ljung_box};
-        out.set_run_stat(v, first + 3, self.nis.len() as f64);
+        let [nis_mean, ljung_box_reject, lag1, updates, rejected] = *ids;
+        out.set_run_stat(v, updates, self.nis.len() as f64);
         if gated {
-            out.set_run_stat(v, first + 4, self.rejected as f64);
+            out.set_run_stat(v, rejected, self.rejected as f64);
         }
         if self.nis.is_empty() {
             return;
         }
         out.set_run_stat(
             v,
-            first,
+            nis_mean,
             self.nis.iter().sum::<f64>() / self.nis.len() as f64,
         );
         if let Ok(t) = ljung_box(&self.residuals, 10, 0.05) {
-            out.set_run_stat(v, first + 1, if t.pass { 0.0 } else { 1.0 });
+            out.set_run_stat(v, ljung_box_reject, if t.pass { 0.0 } else { 1.0 });
         }
         if let Ok(t) = autocorrelation_test(&self.residuals, 1, 0.05) {
-            out.set_run_stat(v, first + 2, t.statistic);
+            out.set_run_stat(v, lag1, t.statistic);
         }
     }
 }
@@ -220,6 +220,19 @@ pub struct SensorData {
     pub initial: [f64; 3],
 }
 
+/// The experiment's handles into its own layout, made once with it.
+#[derive(Debug, Clone)]
+pub(crate) struct Handles {
+    /// The variants, in the resolved scenario's order.
+    pub variants: Vec<VariantId>,
+    /// The altitude channel.
+    pub altitude: ChannelId,
+    /// The vertical-velocity channel.
+    pub velocity: ChannelId,
+    /// Per sensor, the handles of its [`SENSOR_STATS`] (none if no variant measures it).
+    pub stats: Vec<Option<[StatId; 5]>>,
+}
+
 /// The experiment for one trajectory.
 #[derive(Debug, Clone)]
 pub struct VerticalExperiment {
@@ -231,6 +244,46 @@ pub struct VerticalExperiment {
     pub truth: TruthSamples,
     /// When false, every noise and initial error is zero (for the noiseless check).
     pub noisy: bool,
+    /// The layout ([`Experiment::layout`]) and the handles into it.
+    layout: Layout,
+    pub(crate) handles: Handles,
+}
+
+/// The layout of `r`'s experiments and the handles into it: per variant, the altitude and
+/// velocity errors, the NEES of its filter's state and the NIS of its updates of
+/// [`Resolved::nis_sensor`]; per measured sensor, the statistics of [`SENSOR_STATS`].
+fn layout_of(r: &Resolved) -> (Layout, Handles) {
+    let times = (0..=r.baro_epochs)
+        .map(|j| j as f64 * r.baro_dt())
+        .collect();
+    let mut layout = Layout::new(times);
+    let altitude = layout.add_channel("altitude", "m");
+    let velocity = layout.add_channel("velocity", "m/s");
+    let variants = r
+        .variants
+        .iter()
+        .map(|v| {
+            let nis = v.model.is_some() && r.nis_sensor.is_some_and(|k| v.measures(k));
+            layout.add_variant(v.id(), v.nees_dof(), usize::from(nis))
+        })
+        .collect();
+    let stats =
+        r.sensors
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                r.variants.iter().any(|v| v.measures(k)).then(|| {
+                    SENSOR_STATS.map(|st| layout.add_run_stat(format!("{}_{st}", s.name())))
+                })
+            })
+            .collect();
+    let handles = Handles {
+        variants,
+        altitude,
+        velocity,
+        stats,
+    };
+    (layout, handles)
 }
 
 impl VerticalExperiment {
@@ -257,19 +310,20 @@ impl VerticalExperiment {
                 trajectory: trajectory.name.clone(),
                 source,
             })?;
+        let (layout, handles) = layout_of(resolved);
         Ok(Self {
             resolved: resolved.clone(),
             trajectory,
             truth,
             noisy: true,
+            layout,
+            handles,
         })
     }
 
     /// Output epoch times, s.
     pub fn times(&self) -> Vec<f64> {
-        (0..=self.resolved.baro_epochs)
-            .map(|j| j as f64 * self.resolved.baro_dt())
-            .collect()
+        self.layout.times.clone()
     }
 
     /// True height at the output epochs.
@@ -352,47 +406,17 @@ impl VerticalExperiment {
         })
     }
 
-    /// The per-run statistics' names: [`SENSOR_STATS`] for every sensor a variant measures,
-    /// in the sensors' order.
-    pub fn run_stats(&self) -> Vec<String> {
-        let r = &self.resolved;
-        r.sensors
-            .iter()
-            .zip(self.stat_first())
-            .filter(|(_, first)| first.is_some())
-            .flat_map(|(s, _)| {
-                SENSOR_STATS
-                    .iter()
-                    .map(move |st| format!("{}_{st}", s.name()))
-            })
-            .collect()
-    }
-
-    /// Per sensor, the index of its first statistic in [`VerticalExperiment::run_stats`] (none
-    /// if no variant measures it).
-    fn stat_first(&self) -> Vec<Option<usize>> {
-        let r = &self.resolved;
-        let mut next = 0;
-        (0..r.sensors.len())
-            .map(|k| {
-                r.variants.iter().any(|v| v.measures(k)).then(|| {
-                    next += SENSOR_STATS.len();
-                    next - SENSOR_STATS.len()
-                })
-            })
-            .collect()
-    }
-
-    /// Flies variant `v` (index `vi` in the layout) with a filter of the compiled size `N`,
-    /// showing `tap` what the filter sees.
+    /// Flies variant `v` (handle `vi` in the layout) with a filter of the compiled size `N`,
+    /// showing `tap` what the filter sees; `stats`: whether to record the per-run innovation
+    /// statistics.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn fly<const N: usize, Nav: Navigator>(
         &self,
-        vi: usize,
+        vi: VariantId,
         v: &ResolvedVariant,
         mut nav: Nav,
         s: &SensorData,
-        stats: &[Option<usize>],
+        stats: bool,
         out: &mut RunRecord,
         tap: &mut impl Tap,
     ) -> Result<(), RunError> {
@@ -488,8 +512,9 @@ impl VerticalExperiment {
                 v: self.truth.v[k],
             };
             let at = nav.kinematics(t);
-            out.set(vi, 0, j, at.h - x[0] - truth.h, p[(0, 0)]);
-            out.set(vi, 1, j, at.v - x[1] - truth.v, p[(1, 1)]);
+            let hd = &self.handles;
+            out.set(vi, hd.altitude, j, at.h - x[0] - truth.h, p[(0, 0)]);
+            out.set(vi, hd.velocity, j, at.v - x[1] - truth.v, p[(1, 1)]);
             nav.true_errors(j, &truth, truth_x.as_mut_slice());
             for b in &model.measured {
                 let st = s.tracks[b.sensor].states_at(j);
@@ -498,15 +523,24 @@ impl VerticalExperiment {
             out.set_nees(vi, j, kf.nees(&(truth_x - x)).unwrap_or(f64::NAN));
         }
         for (m, b) in model.measured.iter().enumerate() {
-            if let Some(first) = stats[b.sensor] {
-                inn[m].record(vi, first, v.gate.is_some(), out);
+            if let Some(ids) = stats
+                .then(|| self.handles.stats[b.sensor].as_ref())
+                .flatten()
+            {
+                inn[m].record(vi, ids, v.gate.is_some(), out);
             }
         }
         Ok(())
     }
 
     /// The loop alone (no filter): its errors, no variance.
-    fn fly_loop(&self, vi: usize, mut nav: LoopNavigator<'_>, s: &SensorData, out: &mut RunRecord) {
+    fn fly_loop(
+        &self,
+        vi: VariantId,
+        mut nav: LoopNavigator<'_>,
+        s: &SensorData,
+        out: &mut RunRecord,
+    ) {
         let r = &self.resolved;
         let (dt, bdt) = (r.ins_dt(), r.baro_dt());
         for j in 0..=r.baro_epochs {
@@ -516,19 +550,20 @@ impl VerticalExperiment {
             nav.end_epoch(j);
             let k = j * r.ins_per_baro;
             let at = nav.kinematics(j as f64 * bdt);
-            out.set(vi, 0, j, at.h - self.truth.h[k], f64::NAN);
-            out.set(vi, 1, j, at.v - self.truth.v[k], f64::NAN);
+            let hd = &self.handles;
+            out.set(vi, hd.altitude, j, at.h - self.truth.h[k], f64::NAN);
+            out.set(vi, hd.velocity, j, at.v - self.truth.v[k], f64::NAN);
         }
     }
 
-    /// Runs variant `v` (index `vi`) on the run's sensor data, showing `tap` what its filter
-    /// sees.
+    /// Runs variant `v` (handle `vi`) on the run's sensor data, showing `tap` what its filter
+    /// sees (`stats` as for `fly`).
     pub(crate) fn run_variant(
         &self,
-        vi: usize,
+        vi: VariantId,
         v: &ResolvedVariant,
         s: &SensorData,
-        stats: &[Option<usize>],
+        stats: bool,
         out: &mut RunRecord,
         tap: &mut impl Tap,
     ) -> Result<(), RunError> {
@@ -599,40 +634,13 @@ impl Experiment for VerticalExperiment {
     type Error = RunError;
 
     fn layout(&self) -> Layout {
-        let variants = &self.resolved.variants;
-        Layout {
-            variants: variants.iter().map(|v| v.id().to_string()).collect(),
-            channels: vec![
-                Channel {
-                    name: "altitude".into(),
-                    unit: "m".into(),
-                },
-                Channel {
-                    name: "velocity".into(),
-                    unit: "m/s".into(),
-                },
-            ],
-            times: self.times(),
-            nees_dof: variants.iter().map(|v| v.nees_dof()).collect(),
-            // Every filter measuring the GPS records the NIS of its scalar GPS updates.
-            nis_dof: variants
-                .iter()
-                .map(|v| {
-                    usize::from(
-                        v.model.is_some()
-                            && self.resolved.nis_sensor.is_some_and(|k| v.measures(k)),
-                    )
-                })
-                .collect(),
-            run_stats: self.run_stats(),
-        }
+        self.layout.clone()
     }
 
     fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), RunError> {
         let s = self.sensors(seeds)?;
-        let stats = self.stat_first();
-        for (vi, v) in self.resolved.variants.iter().enumerate() {
-            self.run_variant(vi, v, &s, &stats, out, &mut NoTap)?;
+        for (&vi, v) in self.handles.variants.iter().zip(&self.resolved.variants) {
+            self.run_variant(vi, v, &s, true, out, &mut NoTap)?;
         }
         Ok(())
     }

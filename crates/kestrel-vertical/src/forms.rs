@@ -89,12 +89,11 @@ pub fn cases(
         };
         let s = e.sensors(seeds)?;
         let mut out = RunRecord::new(&e.layout());
-        let stats = vec![None; recording.sensors.len()];
         for (c, &vi) in chosen.iter().enumerate() {
             let v = &recording.variants[vi];
             let n = v.nees_dof();
             let mut tap = Record::new(n);
-            e.run_variant(vi, v, &s, &stats, &mut out, &mut tap)?;
+            e.run_variant(e.handles.variants[vi], v, &s, false, &mut out, &mut tap)?;
             let report = with_states!(n, |N| compare(&tap.problem::<N>(v), cfg), continue);
             points[c].push(Point {
                 value: None,
@@ -137,11 +136,15 @@ pub fn cases(
         .collect())
 }
 
-/// The record of one flight: per epoch, the time update and the scalar updates.
+/// One recorded epoch: the time update `(Φ, Q_d)` and the scalar updates `(H, R, z)`,
+/// matrices column-major.
+type Recorded = (Option<(Vec<f64>, Vec<f64>)>, Vec<(Vec<f64>, f64, f64)>);
+
+/// The record of one flight, epoch by epoch.
 struct Record {
     n: usize,
-    epochs: Vec<(Option<(Vec<f64>, Vec<f64>)>, Vec<(Vec<f64>, f64, f64)>)>,
-    current: (Option<(Vec<f64>, Vec<f64>)>, Vec<(Vec<f64>, f64, f64)>),
+    epochs: Vec<Recorded>,
+    current: Recorded,
 }
 
 impl Record {
