@@ -151,3 +151,64 @@ fn the_consistency_check_passes_a_consistent_filter_and_catches_an_offset() {
         })
     ));
 }
+
+/// The square-root information form rounds in the information domain: a state with a tiny
+/// prior variance (σ = 2.8e-4, information 1.3e7) and a process noise far above it (a
+/// Gauss-Markov bias with τ = 1 s and driving σ = 68, so `Q_d` ≈ 418 over 0.1 s) leaves its
+/// time update cancelling information of size 3.6e3 down to 0.05. Its covariance then errs by
+/// more than the covariance forms' bound allows (found by the sensor-forms property over
+/// random error models), and within the information bound `RoundingBound` derives for it.
+#[test]
+fn the_srif_needs_its_information_bound_when_process_noise_dwarfs_the_prior() {
+    use kestrel::core::Discretiser;
+    use kestrel::filter::{AnyFilter, KalmanFilter, UpdateMode};
+    use kestrel::ins::aiding::gps::GpsSensor;
+    use kestrel::ins::aiding::{Bias, Kinematics, SensorCommon};
+    use kestrel_testkit::conformance::RoundingBound;
+    use kestrel_testkit::sensor::{Core, check_sensor_forms, sensor_filter};
+    let gps = GpsSensor {
+        common: SensorCommon {
+            bias: Bias::GaussMarkov {
+                tau: 1.0,
+                driving_sigma: 67.92321616317815,
+                initial_sigma: 0.0002787097542936188,
+            },
+            ..SensorCommon::white("s", 10.0, 133.90651951397697)
+        },
+    };
+    let at = Kinematics {
+        t: 0.0,
+        h: 0.0,
+        v: 0.0,
+    };
+    let (model, _, p0) = sensor_filter::<f64, 3>(&gps, &at, Core::paper()).unwrap();
+    let step = VanLoan.discretise_model(&model, &(), 0.1).unwrap().step;
+    let run = |form| {
+        let mut f = AnyFilter::new(form, SVector::zeros(), p0, UpdateMode::Sequential).unwrap();
+        f.predict(&step).unwrap();
+        f.covariance()
+    };
+    let distance = (run(FormKind::Srif) - run(FormKind::SquareRoot)).norm();
+    let mut bound = RoundingBound::new(3, f64::EPSILON, p0.norm());
+    bound.predict(step.phi().norm(), step.qd().norm(), p0.norm());
+    let covariance_only = 2.0 * bound.e;
+    let phi_inv = step.phi().try_inverse().unwrap().norm();
+    let r = (3.0 / p0.diagonal().min()).sqrt();
+    let g = step.qd().trace().sqrt();
+    bound.information(r * phi_inv * (1.0 + g), run(FormKind::SquareRoot).norm());
+    assert!(
+        distance > covariance_only,
+        "{distance:e} <= {covariance_only:e}: the case no longer needs the information bound"
+    );
+    assert!(
+        distance <= bound.e + bound.srif(),
+        "{distance:e} > {:e}",
+        bound.e + bound.srif()
+    );
+    // And the conformance check, which carries the same bound, passes it.
+    let steps = [Step {
+        dt: 0.1,
+        z: Some(Vector1::new(10.0)),
+    }];
+    check_sensor_forms::<f64>(&gps, &at, Core::paper(), &steps).unwrap();
+}

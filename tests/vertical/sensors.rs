@@ -328,3 +328,65 @@ fn the_radar_scenario_is_exact_without_noise() {
         assert!(hmax <= 1e-6, "{name}: altitude error {hmax:e}");
     }
 }
+
+/// The sensor's own filter (free-inertial channel plus its block) through every form, in `f64`
+/// and `f32`, over 600 epochs of 0.1 s with a reading at 3 of 4 epochs, and a Monte Carlo
+/// NEES/NIS test (60 runs of 300 epochs: the bounds of `check_consistency` are ±4.89 √(2N/60)
+/// about the state and measurement dimensions).
+#[test]
+fn every_built_in_kind_passes_the_forms_and_consistency_checks() {
+    use kestrel::filter::FormKind;
+    use kestrel_testkit::conformance::Step;
+    use kestrel_testkit::sensor::{Core, check_sensor_consistency, check_sensor_forms};
+    let at = Kinematics {
+        t: 10.0,
+        h: 1000.0,
+        v: 20.0,
+    };
+    let steps: Vec<Step<1>> = (0..600)
+        .map(|k| Step {
+            dt: 0.1,
+            z: (k % 4 != 0).then(|| nalgebra::Vector1::new(((k % 13) as f64 - 6.0) * 0.7)),
+        })
+        .collect();
+    for s in built_in_kinds() {
+        check_sensor_forms::<f64>(&*s, &at, Core::paper(), &steps)
+            .unwrap_or_else(|e| panic!("{} in f64: {e}", s.name()));
+        check_sensor_forms::<f32>(&*s, &at, Core::paper(), &steps)
+            .unwrap_or_else(|e| panic!("{} in f32: {e}", s.name()));
+        for form in [FormKind::Joseph, FormKind::Ud, FormKind::Srif] {
+            check_sensor_consistency(&*s, &at, Core::paper(), 0.1, form, 300, 60, 11)
+                .unwrap_or_else(|e| panic!("{} ({form:?}): {e}", s.name()));
+        }
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(64) / 4 + 1,
+        ..Default::default()
+    })]
+    /// Any error model a sensor may declare, on each built-in kind, at any navigation point:
+    /// every form agrees in f64 within the rounding bound.
+    #[test]
+    fn any_declared_error_model_passes_the_forms_check_in_f64(
+        common in kestrel_testkit::strategies::sensor_common("s", 10.0),
+        at in kestrel_testkit::strategies::kinematics(),
+        steps in kestrel_testkit::strategies::scalar_steps(200, 0.1, 50.0),
+        kind in 0usize..4,
+    ) {
+        let s: Box<dyn AidingSensor> = match kind {
+            0 => Box::new(BaroSensor { common }),
+            1 => Box::new(GpsSensor { common }),
+            2 => Box::new(radar(common)),
+            _ => Box::new(VelocitySensor { common }),
+        };
+        let r = kestrel_testkit::sensor::check_sensor_forms::<f64>(
+            &*s,
+            &at,
+            kestrel_testkit::sensor::Core::paper(),
+            &steps,
+        );
+        proptest::prop_assert!(r.is_ok(), "{:?} at {at:?}: {r:?}", s.common());
+    }
+}

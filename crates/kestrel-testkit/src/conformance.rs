@@ -14,7 +14,8 @@
 //!   tests use (`tests/forms/properties.rs`).
 
 use kestrel_core::linalg::{is_psd_exact, min_eigenvalue, psd_sqrt};
-use kestrel_core::{ContinuousModel, DiscreteStep, Discretiser, MeasurementModel};
+use kestrel_core::scalar::{c, eps, to_f64};
+use kestrel_core::{ContinuousModel, DiscreteStep, Discretiser, MeasurementModel, Scalar};
 use kestrel_filter::{AnyFilter, FilterError, FormKind, KalmanFilter, UpdateMode, UpdateOutcome};
 use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
@@ -121,11 +122,24 @@ pub enum Mismatch {
 ///
 /// with `c = 32` (a product and a sum per entry, with margin); Frobenius norms throughout.
 /// Two forms that each meet it differ by at most twice it.
+///
+/// The square-root information form rounds in the information domain: each of its steps
+/// triangularises an array `A` by Householder reflections, backward stable, so its `R` errs by
+/// `||δR|| <= c N ε ||A||`, and with `P = R^{-1} R^{-T}`,
+/// `δP = -R^{-1} δR P - (R^{-1} δR P)^T`, `||δP|| <= 2 ||δR|| ||P||^{3/2}`. The arrays are
+/// `[R Φ^{-1} G, R Φ^{-1}]` in the time update (`||A|| <= ||R|| ||Φ^{-1}|| (1 + ||G||)`,
+/// `||R||² = tr P^{-1} <= N / λ_min(P)`, `||G||² = tr Q_d`) and `[R; L^{-1} H]` in the
+/// update (`R_meas = L L^T`). When a state's prior information is much larger than what is
+/// left of it after a step (process noise far above its prior variance), that term exceeds
+/// the covariance forms' by the ratio: [`RoundingBound::information`] carries it, amplified
+/// like `e`, and the form's bound is `e + info` ([`RoundingBound::srif`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoundingBound {
     unit: f64,
     /// The current bound on `||P̂ - P||_F`.
     pub e: f64,
+    /// The square-root information form's additional bound.
+    pub info: f64,
 }
 
 impl RoundingBound {
@@ -136,19 +150,33 @@ impl RoundingBound {
         RoundingBound {
             unit,
             e: unit * p_norm,
+            info: 0.0,
         }
+    }
+
+    /// After a step of the square-root information form that triangularised an array of
+    /// norm `array`, giving a `P` of norm `p_norm`.
+    pub fn information(&mut self, array: f64, p_norm: f64) {
+        self.info += 2.0 * self.unit * array * p_norm.powf(1.5);
+    }
+
+    /// The bound of the square-root information form.
+    pub fn srif(&self) -> f64 {
+        self.e + self.info
     }
 
     /// After a predict with `||Φ||_F = phi`, `||Q_d||_F = qd` from a `P` of norm `p_norm`.
     pub fn predict(&mut self, phi: f64, qd: f64, p_norm: f64) {
         let g = phi * phi;
         self.e = g * self.e + self.unit * (g * p_norm + qd);
+        self.info *= g;
     }
 
     /// After an update with gain norm `k`, `||H||_F = h`, from a `P⁻` of norm `p_norm`.
     pub fn update(&mut self, k: f64, h: f64, p_norm: f64) {
         let a = (1.0 + k * h).powi(2);
         self.e = a * self.e + self.unit * a * p_norm;
+        self.info *= a;
     }
 }
 
@@ -280,32 +308,35 @@ pub struct Step<const M: usize> {
 }
 
 /// Runs every form through `steps` of your model — `model` discretised by `discretiser` at
-/// `op`, then `measurement` at `mop` — from the prior `(x0, p0)` in f64, and checks that every
-/// form gives the same verdict on every step, that each represented `P` is symmetric within
-/// the [`RoundingBound`] and positive semi-definite (decided in double-double), and that each
-/// is within twice the bound of the square-root form's.
+/// `op`, then `measurement` at `mop` — from the prior `(x0, p0)` in the scalar type `T` (`f32`
+/// or `f64`; the measured values are rounded to it once), and checks that every form gives the
+/// same verdict on every step, that each represented `P` is symmetric within the
+/// [`RoundingBound`] of `T`'s unit roundoff and positive semi-definite (decided in
+/// double-double), and that each is within twice the bound of the square-root form's.
 ///
 /// # Errors
 ///
 /// The first [`Mismatch`]; [`Mismatch::Input`] for a prior the forms refuse or a model that
 /// does not discretise.
 #[allow(clippy::too_many_arguments)]
-pub fn check_forms<Mo, D, Mm, const N: usize, const W: usize, const M: usize>(
+pub fn check_forms<T, Mo, D, Mm, const N: usize, const W: usize, const M: usize>(
     model: &Mo,
     op: &Mo::Op,
     discretiser: &D,
     measurement: &Mm,
     mop: &Mm::Op,
-    x0: SVector<f64, N>,
-    p0: SMatrix<f64, N, N>,
+    x0: SVector<T, N>,
+    p0: SMatrix<T, N, N>,
     steps: &[Step<M>],
 ) -> Result<(), Mismatch>
 where
-    Mo: ContinuousModel<f64, N, W> + ?Sized,
-    D: Discretiser<f64>,
-    Mm: MeasurementModel<f64, N, M> + ?Sized,
+    T: Scalar,
+    Mo: ContinuousModel<T, N, W> + ?Sized,
+    D: Discretiser<T>,
+    Mm: MeasurementModel<T, N, M> + ?Sized,
 {
-    let mut filters: Vec<(String, AnyFilter<f64, N>)> = ALL_VARIANTS
+    let norm = |m: &SMatrix<T, N, N>| to_f64(m.norm());
+    let mut filters: Vec<(String, AnyFilter<T, N>)> = ALL_VARIANTS
         .iter()
         .map(|v| {
             AnyFilter::new(v.form, x0, p0, v.mode)
@@ -313,24 +344,42 @@ where
                 .map_err(|e| Mismatch::Input(format!("prior refused: {e}")))
         })
         .collect::<Result<_, _>>()?;
-    let mut bound = RoundingBound::new(N, f64::EPSILON, p0.norm());
+    let mut bound = RoundingBound::new(N, to_f64(eps::<T>()), norm(&p0));
+    // `||R||` of the information form from the square-root form's `P` (see `RoundingBound`).
+    let info_norm = |filters: &[(String, AnyFilter<T, N>)]| {
+        let p = reference_p(filters);
+        (N as f64 / min_eigenvalue(&p).max(f64::MIN_POSITIVE)).sqrt()
+    };
     for (k, st) in steps.iter().enumerate() {
-        let p_norm = filters[0].1.covariance().norm();
+        let p_norm = norm(&filters[0].1.covariance());
         if st.dt > 0.0 {
             let d = discretiser
-                .discretise_model(model, op, st.dt)
+                .discretise_model(model, op, c(st.dt))
                 .map_err(|e| Mismatch::Input(format!("step {k}: {e}")))?;
+            let r_norm = info_norm(&filters);
             verdict(k, &mut filters, |f| f.predict(&d.step).map(|_| None::<f64>))?;
-            bound.predict(d.step.phi().norm(), d.step.qd().norm(), p_norm);
+            bound.predict(norm(d.step.phi()), norm(d.step.qd()), p_norm);
+            let phi = d.step.phi().map(to_f64);
+            let phi_inv = phi.try_inverse().map_or(f64::INFINITY, |m| m.norm());
+            let g = d.step.qd().map(to_f64).trace().max(0.0).sqrt();
+            bound.information(r_norm * phi_inv * (1.0 + g), reference_p(&filters).norm());
         }
         if let Some(z) = &st.z {
+            let r_norm = info_norm(&filters);
+            let z: SVector<T, M> = z.map(c);
             let gains = verdict(k, &mut filters, |f| {
-                f.update(measurement, mop, z, None).map(|o| match o {
-                    UpdateOutcome::Accepted(i) | UpdateOutcome::Rejected(i) => Some(i.gain.norm()),
+                f.update(measurement, mop, &z, None).map(|o| match o {
+                    UpdateOutcome::Accepted(i) | UpdateOutcome::Rejected(i) => {
+                        Some(to_f64(i.gain.norm()))
+                    }
                 })
             })?;
             let k_max = gains.into_iter().flatten().fold(0.0f64, f64::max);
-            bound.update(k_max, measurement.h(mop).norm(), p_norm);
+            let h_norm = to_f64(measurement.h(mop).norm());
+            bound.update(k_max, h_norm, p_norm);
+            let r_meas = measurement.r(mop).map(to_f64);
+            let w = h_norm / min_eigenvalue(&r_meas).max(f64::MIN_POSITIVE).sqrt();
+            bound.information(r_norm.hypot(w), reference_p(&filters).norm());
         }
         let reference = filters
             .iter()
@@ -338,19 +387,23 @@ where
             .map(|(_, f)| f.covariance())
             .unwrap_or_else(SMatrix::zeros);
         for (name, f) in &filters {
-            let p = f.covariance();
+            // Every value of `T` is exact in `f64`: the checks measure the form, not a
+            // conversion.
+            let p = f.covariance().map(to_f64);
+            let reference = reference.map(to_f64);
+            let own = if f.form() == FormKind::Srif {
+                bound.srif()
+            } else {
+                bound.e
+            };
             let checks = [
-                ("asymmetry", (p - p.transpose()).norm(), bound.e),
+                ("asymmetry", (p - p.transpose()).norm(), own),
                 (
                     "distance to the square-root form",
                     (p - reference).norm(),
-                    2.0 * bound.e,
+                    bound.e + own,
                 ),
-                (
-                    "negative eigenvalue",
-                    (-min_eigenvalue(&p)).max(0.0),
-                    bound.e,
-                ),
+                ("negative eigenvalue", (-min_eigenvalue(&p)).max(0.0), own),
             ];
             for (what, value, b) in checks {
                 // A NaN value fails too.
@@ -380,11 +433,21 @@ where
     Ok(())
 }
 
+/// The square-root form's covariance in `f64` (zeros if it is not among `filters`).
+fn reference_p<T: Scalar, const N: usize>(
+    filters: &[(String, AnyFilter<T, N>)],
+) -> SMatrix<f64, N, N> {
+    filters
+        .iter()
+        .find(|(_, f)| f.form() == FormKind::SquareRoot)
+        .map_or_else(SMatrix::zeros, |(_, f)| f.covariance().map(to_f64))
+}
+
 /// Applies `op` to every filter; all must succeed or all fail.
-fn verdict<const N: usize, R>(
+fn verdict<T: Scalar, const N: usize, R>(
     step: usize,
-    filters: &mut [(String, AnyFilter<f64, N>)],
-    mut op: impl FnMut(&mut AnyFilter<f64, N>) -> Result<R, FilterError>,
+    filters: &mut [(String, AnyFilter<T, N>)],
+    mut op: impl FnMut(&mut AnyFilter<T, N>) -> Result<R, FilterError>,
 ) -> Result<Vec<R>, Mismatch> {
     let results: Vec<(String, Result<R, FilterError>)> = filters
         .iter_mut()

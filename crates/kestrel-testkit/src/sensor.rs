@@ -13,13 +13,24 @@
 //!   outside the two-sided `1 - α` interval with `α = 1e-6` (a correct sensor fails once in a
 //!   million runs of the check), and each sample mean beyond `z σ / √n` with the matching
 //!   normal quantile. A zero predicted variance requires exact zeros.
+//! - [`check_sensor_forms`]: the sensor's filter ([`sensor_filter`]: the free-inertial
+//!   channel's `[δh, δv]` and the sensor's block) through every numerical form, in `f32` or
+//!   `f64`, by [`crate::conformance::check_forms`]: one verdict, `P` symmetric and positive
+//!   semi-definite, every form within the propagated rounding bound.
+//! - [`check_sensor_consistency`]: a short Monte Carlo NEES/NIS test of that filter against
+//!   the discrete model it assumes, by [`crate::conformance::check_consistency`].
 
+use kestrel_core::scalar::c;
 use kestrel_core::stats::chi_square_quantile;
+use kestrel_core::{LinearSensor, LtiModel, Scalar, SpectralDensity, VanLoan};
+use kestrel_filter::FormKind;
 use kestrel_ins::aiding::{self, AidingSensor, Kinematics, Linearised};
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
 
-use crate::conformance::{Mismatch, check_jacobian_with};
+use crate::conformance::{
+    Consistency, Mismatch, Step, check_consistency, check_forms, check_jacobian_with,
+};
 
 /// The false-alarm probability of each statistical comparison.
 pub const ALPHA: f64 = 1e-6;
@@ -192,4 +203,174 @@ pub fn check_sensor_statistics(
     // The residual is the drawn noise up to the rounding of `y`, `ε |y|`: negligible against
     // `σ` unless `σ < ε |q|`, which no sensor has.
     sample_matches("noise", &noise, sigma * sigma)
+}
+
+/// The navigator's part of a sensor's filter ([`sensor_filter`]): the free-inertial channel
+/// `δḣ = δv`, `δv̇ = w_a` with the accelerometer's white-noise spectral density `q_accel`, and
+/// the prior variances of `δh`, `δv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Core {
+    /// Spectral density of the accelerometer noise, (m/s²)²/Hz.
+    pub q_accel: f64,
+    /// Prior variances of `δh` (m²) and `δv` (m²/s²).
+    pub p0: [f64; 2],
+}
+
+impl Core {
+    /// The paper's (table 1): accelerometer noise 0.005 (spectral density 0.005²), initial
+    /// errors 25 m and 1 m/s.
+    pub fn paper() -> Self {
+        Self {
+            q_accel: 0.005f64.powi(2),
+            p0: [25.0f64.powi(2), 1.0],
+        }
+    }
+}
+
+/// The error-state filter of `sensor` alone on the free-inertial channel, in `T`, with
+/// `N = 2 + ` the number of its block's states: the model `[δh, δv | block]` (`F` the channel's
+/// `[[0, 1], [0, 0]]` and the block's diagonal, `G = I`, `Q_c = diag(0, q_accel, block q)`), the
+/// measurement row at `at` (`H = [∂q/∂h, ∂q/∂v | -1, -q]`, `R = σ²`) and the prior
+/// `diag(core p0, block p0)`.
+///
+/// # Errors
+///
+/// [`Mismatch::Input`] if `N` is not the sensor's dimension.
+#[allow(clippy::type_complexity)]
+pub fn sensor_filter<T: Scalar, const N: usize>(
+    sensor: &dyn AidingSensor,
+    at: &Kinematics,
+    core: Core,
+) -> Result<(LtiModel<T, N, N>, LinearSensor<T, N, 1>, SMatrix<T, N, N>), Mismatch> {
+    let block = aiding::block(sensor);
+    if N != 2 + block.len() {
+        return Err(Mismatch::Input(format!(
+            "{} has {} error states: its filter has {}, not {N}",
+            sensor.name(),
+            block.len(),
+            2 + block.len()
+        )));
+    }
+    let mut f = SMatrix::<T, N, N>::zeros();
+    f[(0, 1)] = T::one();
+    let mut q = SVector::<T, N>::zeros();
+    q[1] = c(core.q_accel);
+    let mut p0 = SMatrix::<T, N, N>::zeros();
+    p0[(0, 0)] = c(core.p0[0]);
+    p0[(1, 1)] = c(core.p0[1]);
+    for i in 0..block.len() {
+        f[(2 + i, 2 + i)] = c(block.f[i]);
+        q[2 + i] = c(block.q[i]);
+        p0[(2 + i, 2 + i)] = c(block.p0[i]);
+    }
+    let row = aiding::row(sensor, at);
+    let mut h = SMatrix::<T, 1, N>::zeros();
+    h[0] = c(row.core[0]);
+    h[1] = c(row.core[1]);
+    for i in 0..block.len() {
+        h[2 + i] = c(row.own[i]);
+    }
+    Ok((
+        LtiModel {
+            f,
+            g: SMatrix::identity(),
+            qc: SpectralDensity::Diagonal(q),
+        },
+        LinearSensor {
+            h,
+            r: SMatrix::<T, 1, 1>::new(c(row.r)),
+        },
+        p0,
+    ))
+}
+
+/// Runs the filter of `sensor` ([`sensor_filter`], linearised at `at`) through `steps` in
+/// every numerical form, in `T`, by [`check_forms`] (Van Loan discretisation).
+///
+/// # Errors
+///
+/// As [`check_forms`]; [`Mismatch::Input`] for a sensor with more than two error states.
+pub fn check_sensor_forms<T: Scalar>(
+    sensor: &dyn AidingSensor,
+    at: &Kinematics,
+    core: Core,
+    steps: &[Step<1>],
+) -> Result<(), Mismatch> {
+    fn run<T: Scalar, const N: usize>(
+        sensor: &dyn AidingSensor,
+        at: &Kinematics,
+        core: Core,
+        steps: &[Step<1>],
+    ) -> Result<(), Mismatch> {
+        let (model, meas, p0) = sensor_filter::<T, N>(sensor, at, core)?;
+        check_forms(
+            &model,
+            &(),
+            &VanLoan,
+            &meas,
+            &(),
+            SVector::zeros(),
+            p0,
+            steps,
+        )
+    }
+    match aiding::block(sensor).len() {
+        0 => run::<T, 2>(sensor, at, core, steps),
+        1 => run::<T, 3>(sensor, at, core, steps),
+        2 => run::<T, 4>(sensor, at, core, steps),
+        n => Err(Mismatch::Input(format!("{n} error states; at most 2"))),
+    }
+}
+
+/// The Monte Carlo NEES/NIS test of the filter of `sensor` ([`sensor_filter`] at `at`, in
+/// `f64`, form `form`): `runs` truths of `epochs` steps of `dt`, a reading every step, by
+/// [`check_consistency`] (whose bounds it returns).
+///
+/// # Errors
+///
+/// As [`check_consistency`]; [`Mismatch::Input`] for a sensor with more than two error states.
+#[allow(clippy::too_many_arguments)]
+pub fn check_sensor_consistency(
+    sensor: &dyn AidingSensor,
+    at: &Kinematics,
+    core: Core,
+    dt: f64,
+    form: FormKind,
+    epochs: usize,
+    runs: usize,
+    seed: u64,
+) -> Result<Consistency, Mismatch> {
+    #[allow(clippy::too_many_arguments)]
+    fn run<const N: usize>(
+        sensor: &dyn AidingSensor,
+        at: &Kinematics,
+        core: Core,
+        dt: f64,
+        form: FormKind,
+        epochs: usize,
+        runs: usize,
+        seed: u64,
+    ) -> Result<Consistency, Mismatch> {
+        let (model, meas, p0) = sensor_filter::<f64, N>(sensor, at, core)?;
+        check_consistency(
+            &model,
+            &(),
+            &VanLoan,
+            dt,
+            &meas,
+            &(),
+            form,
+            SVector::zeros(),
+            p0,
+            epochs,
+            runs,
+            seed,
+        )
+    }
+    match aiding::block(sensor).len() {
+        0 => run::<2>(sensor, at, core, dt, form, epochs, runs, seed),
+        1 => run::<3>(sensor, at, core, dt, form, epochs, runs, seed),
+        2 => run::<4>(sensor, at, core, dt, form, epochs, runs, seed),
+        n => Err(Mismatch::Input(format!("{n} error states; at most 2"))),
+    }
 }
