@@ -67,6 +67,21 @@ const SCENARIO: &str = r#"
 runs = 50
 variants = ["conventional-feedback", "conventional-pressure"]
 
+# The paper's barometer and GPS (a scenario that declares sensors declares all it uses).
+[[sensor]]
+name = "baro"
+kind = "baro"
+rate_hz = 10.0
+noise_sigma = 3.0
+bias = { model = "gauss-markov", tau = 100.0, driving_sigma = 0.01, initial_sigma = 10.0 }
+scale_sigma = 0.01
+
+[[sensor]]
+name = "gps"
+kind = "gps"
+rate_hz = 1.0
+noise_sigma = 15.0
+
 [[sensor]]
 name = "pressure"
 kind = "static-pressure"
@@ -97,6 +112,18 @@ fn main() {
     kestrel_testkit::sensor::check_sensor_jacobian(sensor, &[at]).expect("row");
     kestrel_testkit::sensor::check_sensor_statistics(sensor, at, 0.1, 1000, 4000, 1)
         .expect("simulator");
+    let core = kestrel_testkit::sensor::Core::paper();
+    let steps: Vec<_> = (0..300)
+        .map(|k| kestrel_testkit::conformance::Step {
+            dt: 0.1,
+            z: Some(nalgebra::Vector1::new(((k % 7) as f64 - 3.0) * 10.0)),
+        })
+        .collect();
+    kestrel_testkit::sensor::check_sensor_forms::<f32>(sensor, &at, core, &steps).expect("f32");
+    kestrel_testkit::sensor::check_sensor_forms::<f64>(sensor, &at, core, &steps).expect("f64");
+    let form = kestrel::filter::FormKind::Joseph;
+    kestrel_testkit::sensor::check_sensor_consistency(sensor, &at, core, 0.1, form, 300, 60, 2)
+        .expect("consistency");
     let results = simulate(&resolved, 0, |_, _, _| {}).expect("study");
     println!(
         "| trajectory | variant | altitude RMS 0-90 s [m] | 300-600 s [m] |\n|---|---|---|---|"
