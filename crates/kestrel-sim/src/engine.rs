@@ -79,7 +79,9 @@ fn fold<E: std::error::Error>(
 /// write outside the layout ([`RunRecord::check`]).
 ///
 /// ```
-/// use kestrel_sim::{ChannelId, Experiment, Layout, RunRecord, SeedBank, Settings, VariantId, run};
+/// use kestrel_sim::{
+///     ChannelId, Experiment, Layout, RunRecord, SeedBank, Settings, Stream, VariantId, run,
+/// };
 /// use rand::Rng;
 ///
 /// /// One variant, one channel, two epochs: errors drawn from N(0, 1)-ish uniform noise. The
@@ -103,7 +105,7 @@ fn fold<E: std::error::Error>(
 ///         self.layout.clone()
 ///     }
 ///     fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), Self::Error> {
-///         let mut rng = seeds.rng(1);
+///         let mut rng = seeds.rng(Stream::new(1));
 ///         for k in 0..2 {
 ///             out.set(self.coin, self.x, k, rng.random_range(-1.0..1.0), 1.0 / 3.0);
 ///         }

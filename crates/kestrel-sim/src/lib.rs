@@ -35,5 +35,5 @@ pub fn available_memory() -> f64 {
 
 pub use engine::{CHUNK, Experiment, SimError, run};
 pub use record::{Channel, ChannelId, Layout, RecordError, RunRecord, Settings, StatId, VariantId};
-pub use seed::SeedBank;
+pub use seed::{SeedBank, Stream};
 pub use stats::Summary;

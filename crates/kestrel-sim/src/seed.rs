@@ -19,6 +19,24 @@ pub fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// A noise source's stream: a named handle an experiment declares once per source (e.g.
+/// `const ACCEL: Stream = Stream::new(4);`), so that a run index or a sensor index cannot be
+/// passed where a stream is meant. Two sources must not share an id; the ids are the
+/// experiment's to allocate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Stream(u64);
+
+impl Stream {
+    /// The stream with identifier `id`.
+    pub const fn new(id: u64) -> Self {
+        Self(id)
+    }
+    /// Its identifier.
+    pub const fn id(self) -> u64 {
+        self.0
+    }
+}
+
 /// The seeds of one Monte Carlo run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SeedBank {
@@ -30,11 +48,11 @@ pub struct SeedBank {
 
 impl SeedBank {
     /// The 64-bit seed of a stream.
-    pub fn seed(&self, stream: u64) -> u64 {
-        mix(mix(mix(self.master) ^ self.run) ^ stream)
+    pub fn seed(&self, stream: Stream) -> u64 {
+        mix(mix(mix(self.master) ^ self.run) ^ stream.0)
     }
     /// A fresh generator for a stream.
-    pub fn rng(&self, stream: u64) -> ChaCha8Rng {
+    pub fn rng(&self, stream: Stream) -> ChaCha8Rng {
         ChaCha8Rng::seed_from_u64(self.seed(stream))
     }
 }
@@ -46,8 +64,9 @@ mod tests {
     fn streams_differ_and_repeat() {
         let a = SeedBank { master: 1, run: 0 };
         let b = SeedBank { master: 1, run: 1 };
-        assert_ne!(a.seed(0), a.seed(1));
-        assert_ne!(a.seed(0), b.seed(0));
-        assert_eq!(a.seed(7), SeedBank { master: 1, run: 0 }.seed(7));
+        let s = Stream::new;
+        assert_ne!(a.seed(s(0)), a.seed(s(1)));
+        assert_ne!(a.seed(s(0)), b.seed(s(0)));
+        assert_eq!(a.seed(s(7)), SeedBank { master: 1, run: 0 }.seed(s(7)));
     }
 }

@@ -29,24 +29,27 @@ use crate::variant::{Compensation, Mechanization, ResolvedVariant};
 
 /// Noise-source stream identifiers (see [`kestrel_sim::seed`]).
 pub mod stream {
-    /// Initial INS/loop errors and the baro bias and scale factor.
-    pub const INITIAL: u64 = 1;
-    /// Baro white noise and bias driving noise.
-    pub const BARO: u64 = 2;
-    /// GPS noise.
-    pub const GPS: u64 = 3;
+    use kestrel_sim::Stream;
+
+    /// Initial INS/loop errors and the sensors' initial biases and scale factors.
+    pub const INITIAL: Stream = Stream::new(1);
+    /// The first sensor's bias driving noise and reading noise (the paper's barometer).
+    pub const BARO: Stream = Stream::new(2);
+    /// The second sensor's (the paper's GPS).
+    pub const GPS: Stream = Stream::new(3);
     /// Accelerometer noise and bias.
-    pub const ACCEL: u64 = 4;
+    pub const ACCEL: Stream = Stream::new(4);
 
     /// The stream of sensor `index` of [`crate::scenario::Resolved::sensors`] (its bias
-    /// driving noise and reading noise): `baro` is [`BARO`], `gps` [`GPS`], and the declared
-    /// sensors take 5, 6, … in order. Their initial bias and scale factor come from
-    /// [`INITIAL`], after the INS/loop initial errors, in the sensors' order.
-    pub const fn sensor(index: usize) -> u64 {
+    /// driving noise and reading noise): the first two sensors take [`BARO`] and [`GPS`] (the
+    /// paper's, in `scenarios/paper.toml`'s order), the others 5, 6, … in order. Their initial
+    /// bias and scale factor come from [`INITIAL`], after the INS/loop initial errors, in the
+    /// sensors' order.
+    pub const fn sensor(index: usize) -> Stream {
         match index {
             0 => BARO,
             1 => GPS,
-            k => k as u64 + 3,
+            k => Stream::new(k as u64 + 3),
         }
     }
 }

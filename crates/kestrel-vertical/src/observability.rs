@@ -514,7 +514,10 @@ fn variant_report<const N: usize>(
         let mut tracks = Vec::new();
         for b in &m.measured {
             let seeds = kestrel_sim::SeedBank { master: 0, run: 0 };
-            let (mut init, mut rng) = (seeds.rng(0), seeds.rng(1));
+            let (mut init, mut rng) = (
+                seeds.rng(kestrel_sim::Stream::new(0)),
+                seeds.rng(kestrel_sim::Stream::new(1)),
+            );
             let s = r.sensors[b.sensor].noiseless();
             let t = aiding::simulate(&*s, bdt, r.baro_epochs, truth, &mut init, &mut rng)
                 .map_err(|_| bad("sensor"))?;
