@@ -12,6 +12,7 @@ mod observability;
 mod perturbation;
 mod scenario;
 mod sensors;
+mod sweep;
 
 use kestrel::vertical::Scenario;
 use kestrel::vertical::reproduce::{Overrides, resolve};

@@ -8,7 +8,9 @@
 //!   weakest directions, bias/scale-factor separability along the trajectories);
 //! - `kestrel scenario`: prints the embedded default scenario (a starting point for your own);
 //! - `kestrel forms [CASE]`: the forms lab: every numerical form and precision on the built-in
-//!   cases against a double-double reference (`--list` names them).
+//!   cases against a double-double reference (`--list` names them);
+//! - `kestrel sweep SCENARIO --set key=v1,v2 …`: one study per point of a grid over scenario
+//!   keys, with common random numbers, and a combined table and figures.
 //!
 //! Exit codes: 0 success; 2 bad usage, an invalid scenario or an output path that is not
 //! kestrel's to replace (nothing written or touched); 1 a failure while running or writing
@@ -16,6 +18,7 @@
 //! broken pipe) ends the program quietly; a full one is an error (exit 1), never a panic.
 
 mod forms;
+mod sweep;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -129,6 +132,9 @@ enum Command {
     /// The forms lab: every form, mode and precision on the built-in cases against a
     /// double-double reference.
     Forms(forms::FormsOptions),
+    /// A parameter sweep: one Monte Carlo study per point of a grid over scenario keys (or a
+    /// list of points), with common random numbers, and a combined table and figures.
+    Sweep(sweep::SweepOptions),
 }
 
 fn parse_complex(s: &str) -> Result<Complex<f64>, String> {
@@ -516,6 +522,7 @@ fn main() -> ExitCode {
         } => observability(scenario, &heights, window, cumulative, out, force),
         Command::Scenario => emit(kestrel_vertical::scenario::PAPER_TOML),
         Command::Forms(o) => forms::forms(&o),
+        Command::Sweep(o) => sweep::sweep(&o),
     };
     match result {
         Ok(()) | Err(Failure::BrokenPipe) => ExitCode::SUCCESS,

@@ -352,3 +352,59 @@ fn a_small_run_writes_every_output() {
         ]
     );
 }
+
+/// `kestrel sweep`: a 2 × 2 grid writes one summary per point, the combined table, CSV, JSON
+/// and a figure per trajectory, channel, window and value of the second key; a bad key exits 2,
+/// names it and writes nothing.
+#[test]
+fn a_small_sweep_writes_every_point_and_the_combined_outputs() {
+    let dir = tmp("sweep");
+    let file = dir.join("s.toml");
+    std::fs::write(
+        &file,
+        "[run]\nruns = 4\nduration = 20.0\nwindows = [[0.0, 10.0], [10.0, 20.0]]\n[[trajectory]]\npreset = \"paper-1\"\n",
+    )
+    .unwrap();
+    let out = dir.join("sweep");
+    let o = kestrel()
+        .arg("sweep")
+        .arg(&file)
+        .args([
+            "--set",
+            "sensor.baro.noise_sigma=1,10",
+            "--set",
+            "run.form=joseph,ud",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let md = std::fs::read_to_string(out.join("sweep.md")).unwrap();
+    assert!(
+        md.contains("| sensor.baro.noise_sigma | run.form |"),
+        "{md}"
+    );
+    assert!(md.contains("| 10 | ud |"), "{md}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    // Header, then 4 points × 6 variants × 2 channels × 2 windows.
+    assert_eq!(csv.lines().count(), 1 + 4 * 6 * 2 * 2);
+    for i in 0..4 {
+        assert!(out.join(format!("points/point-{i}/summary.md")).is_file());
+    }
+    let figures = entries(&out.join("figures"));
+    assert_eq!(figures.len(), 2 * 2 * 2 * 2, "{figures:?}"); // png and svg
+    assert!(figures.contains(&"sweep-trajectory-1-altitude-window-1-at-1.png".to_string()));
+    let bad = dir.join("bad");
+    let o = kestrel()
+        .arg("sweep")
+        .arg(&file)
+        .args(["--set", "sensor.sonar.noise_sigma=1"])
+        .arg("--out")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("sonar"));
+    assert!(!bad.exists());
+}

@@ -85,6 +85,8 @@ struct Line<'a> {
     ys: &'a [f64],
     color: RGBColor,
     stroke: Stroke,
+    /// An interval `[lo, hi]` per point, drawn as an error bar (a solid line's).
+    bars: Option<(&'a [f64], &'a [f64])>,
 }
 
 /// A band of acceptable values, shaded across the time axis (a χ² band).
@@ -232,10 +234,20 @@ fn draw<DB: DrawingBackend>(
     } else {
         xmin + 1.0
     };
+    // Error bars at the first and last abscissae stay clear of the axes.
+    let (xmin, xmax) = if lines.iter().any(|l| l.bars.is_some()) {
+        let pad = 0.04 * (xmax - xmin);
+        (xmin - pad, xmax + pad)
+    } else {
+        (xmin, xmax)
+    };
     let keep = |y: f64| y.is_finite() && (!log || y > 0.0);
     let (lo, hi) = lines
         .iter()
-        .flat_map(|l| l.ys.iter().copied())
+        .flat_map(|l| {
+            let bars = l.bars.into_iter().flat_map(|(a, b)| a.iter().chain(b));
+            l.ys.iter().chain(bars).copied()
+        })
         .filter(|y| keep(*y))
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
             (a.min(y), b.max(y))
@@ -368,6 +380,21 @@ fn draw<DB: DrawingBackend>(
                     chart
                         .draw_series(LineSeries::new(pts, l.color.stroke_width(width)))
                         .map_err(|e| e.to_string())?;
+                    if let Some((blo, bhi)) = l.bars {
+                        let cap = 0.006 * (xmax - xmin);
+                        let style = l.color.stroke_width(1);
+                        let bars = (0..l.xs.len().min(blo.len()).min(bhi.len()))
+                            .filter(|&i| keep(blo[i]) && keep(bhi[i]))
+                            .flat_map(|i| {
+                                let (x, a, b) = (l.xs[i], to_y(blo[i]), to_y(bhi[i]));
+                                [
+                                    PathElement::new(vec![(x, a), (x, b)], style),
+                                    PathElement::new(vec![(x - cap, a), (x + cap, a)], style),
+                                    PathElement::new(vec![(x - cap, b), (x + cap, b)], style),
+                                ]
+                            });
+                        chart.draw_series(bars).map_err(|e| e.to_string())?;
+                    }
                 }
                 Stroke::Dashed => {
                     let style = darker(l.color).stroke_width(3);
@@ -549,6 +576,52 @@ pub fn curves(
             ys,
             color: colour(i),
             stroke: Stroke::Solid,
+            bars: None,
+        })
+        .collect();
+    both(dir, stem, title, x_desc, y_desc, &lines, log, None, None)
+}
+
+/// Estimates with intervals: `y` at `x`, each with its interval `[lo, hi]`.
+#[derive(Debug, Clone, Copy)]
+pub struct Estimates<'a> {
+    /// The legend's label.
+    pub label: &'a str,
+    /// Abscissae.
+    pub x: &'a [f64],
+    /// Estimates.
+    pub y: &'a [f64],
+    /// Lower ends of the intervals.
+    pub lo: &'a [f64],
+    /// Upper ends of the intervals.
+    pub hi: &'a [f64],
+}
+
+/// Labelled estimates with intervals: a line through the estimates and an error bar
+/// `[lo, hi]` at each point, against any abscissa `x_desc`, linear or log y-scale.
+///
+/// # Errors
+///
+/// As [`trajectory`].
+pub fn intervals(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: &[Estimates],
+    log: bool,
+) -> Result<(), OutputError> {
+    let lines: Vec<Line> = series
+        .iter()
+        .enumerate()
+        .map(|(i, e)| Line {
+            label: e.label.to_string(),
+            xs: e.x,
+            ys: e.y,
+            color: colour(i),
+            stroke: Stroke::Solid,
+            bars: Some((e.lo, e.hi)),
         })
         .collect();
     both(dir, stem, title, x_desc, y_desc, &lines, log, None, None)
@@ -577,6 +650,7 @@ pub fn windows(
             ys,
             color: colour(i),
             stroke: Stroke::Steps,
+            bars: None,
         })
         .collect();
     both(dir, stem, title, TIME, y_desc, &lines, false, None, None)
@@ -611,6 +685,7 @@ pub fn rms(
                 ys: &s.rms,
                 color: colour(i),
                 stroke: Stroke::Solid,
+                bars: None,
             });
             if s.sigma.iter().any(|x| x.is_finite()) {
                 lines.push(Line {
@@ -619,6 +694,7 @@ pub fn rms(
                     ys: &s.sigma,
                     color: colour(i),
                     stroke: Stroke::Dashed,
+                    bars: None,
                 });
             }
         }
@@ -677,6 +753,7 @@ pub fn anees(
                 ys: &s.anees,
                 color: colour(i),
                 stroke: Stroke::Solid,
+                bars: None,
             })
         })
         .collect();
@@ -734,6 +811,7 @@ pub fn anis(
             ys: &s.anis,
             color: colour(i),
             stroke: Stroke::Solid,
+            bars: None,
         })
         .collect();
     let band = Band {
@@ -796,6 +874,7 @@ pub fn spectrum(
             ys,
             color: colour(i),
             stroke: Stroke::Solid,
+            bars: None,
         })
         .collect();
     if let Some((_, label)) = tolerance {
@@ -805,6 +884,7 @@ pub fn spectrum(
             ys: &tol_y,
             color: RGBColor(120, 120, 120),
             stroke: Stroke::Dashed,
+            bars: None,
         });
     }
     both(

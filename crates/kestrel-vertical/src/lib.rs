@@ -6,8 +6,8 @@
 //! ([`mechanization`], [`sensors`]), the Monte Carlo experiment over a
 //! trajectory ([`experiment`]), scenario files ([`scenario`]), and the reproduction with its
 //! outputs and the claim-by-claim report ([`reproduce`], [`report`]), and the observability
-//! analysis of the paper's filters ([`observability`]), and the paper's filters as forms-lab
-//! problems ([`forms`]).
+//! analysis of the paper's filters ([`observability`]), a scenario's feedforward filters as
+//! forms-lab problems ([`forms`]), and parameter sweeps over scenario keys ([`sweep`]).
 //!
 //! This crate exists because a mechanization needs both a model (`kestrel-ins`) and a
 //! numerical form (`kestrel-filter`), while the models must not depend on the forms.
@@ -21,6 +21,7 @@ pub mod reproduce;
 pub mod results;
 pub mod scenario;
 pub mod sensors;
+pub mod sweep;
 pub mod variant;
 
 pub use scenario::{Scenario, ScenarioError};

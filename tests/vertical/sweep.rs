@@ -1,0 +1,161 @@
+//! Parameter sweeps: keys address the scenario as it prints, the grid is the product of its
+//! axes, every point is validated before any runs, and the points share their random numbers.
+
+use kestrel::vertical::Scenario;
+use kestrel::vertical::reproduce::simulate;
+use kestrel::vertical::sweep::{self, Axis, SweepError};
+
+fn short() -> Scenario {
+    let mut sc = Scenario::paper();
+    sc.run.runs = 6;
+    sc.run.duration = 60.0;
+    sc.run.windows = vec![[0.0, 30.0], [30.0, 60.0]];
+    sc.trajectory.truncate(1);
+    sc
+}
+
+#[test]
+fn keys_address_tables_array_elements_by_name_or_index() {
+    let sc = short();
+    let a = |s: &str| Axis::parse(s).unwrap();
+    let grid = sweep::grid(&[
+        a("sensor.baro.noise_sigma=1,2.5"),
+        a("variant.proposed-feedback.gate=0.999"),
+        a("trajectory.0.h0=500"),
+        a("run.form=joseph,ud"),
+    ])
+    .unwrap();
+    // 2 × 1 × 1 × 2 points, the last axis fastest.
+    assert_eq!(grid.len(), 4);
+    let forms: Vec<String> = grid.iter().map(|p| sweep::show(&p[3].1)).collect();
+    assert_eq!(forms, ["joseph", "ud", "joseph", "ud"]);
+    let points = sweep::points(&sc, grid).unwrap();
+    let p = &points[3].scenario;
+    assert_eq!(p.sensor[0].noise_sigma.to_bits(), 2.5f64.to_bits());
+    assert_eq!(p.run.form, "ud");
+    assert_eq!(p.trajectory[0].h0.map(f64::to_bits), Some(500f64.to_bits()));
+    let gated = p.variant.iter().find(|v| v.name == "proposed-feedback");
+    assert_eq!(
+        gated.and_then(|v| v.gate).map(f64::to_bits),
+        Some(0.999f64.to_bits())
+    );
+    // The base is untouched, and point 0 has the first values.
+    assert_eq!(
+        points[0].scenario.sensor[0].noise_sigma.to_bits(),
+        1f64.to_bits()
+    );
+    assert_eq!(sc.sensor[0].noise_sigma.to_bits(), 3f64.to_bits());
+    assert_eq!(
+        points[1].label(),
+        "sensor.baro.noise_sigma=1 variant.proposed-feedback.gate=0.999 trajectory.0.h0=500 run.form=ud"
+    );
+}
+
+#[test]
+fn bad_axes_keys_and_points_are_named() {
+    let sc = short();
+    let key = |s: &str| match sweep::points(&sc, sweep::grid(&[Axis::parse(s).unwrap()]).unwrap()) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("accepted {s}"),
+    };
+    assert!(key("sensor.sonar.noise_sigma=1").contains("no element named \"sonar\""));
+    assert!(key("sensor.sonar.noise_sigma=1").contains("baro, gps"));
+    assert!(key("trajectory.7.h0=1").contains("no index 7"));
+    assert!(key("rates.filter_hz.x=1").contains("rates.filter_hz is a value"));
+    assert!(key("nosuch.key=1").contains("no table nosuch"));
+    // A key that parses but is not a scenario key, and a value the scenario refuses: the point
+    // and the field are named.
+    let e = key("run.runz=3");
+    assert!(e.contains("point 0") && e.contains("runz"), "{e}");
+    let e = key("sensor.gps.noise_sigma=5,-1");
+    assert!(
+        e.contains("point 1") && e.contains("sensor[1].noise_sigma"),
+        "{e}"
+    );
+    for bad in ["x", "=1", "a..b=1", "a.b="] {
+        assert!(
+            matches!(Axis::parse(bad), Err(SweepError::Axis { .. })),
+            "{bad}"
+        );
+    }
+    let twice = [Axis::parse("a.b=1").unwrap(), Axis::parse("a.b=2").unwrap()];
+    assert!(
+        sweep::grid(&twice)
+            .unwrap_err()
+            .to_string()
+            .contains("twice")
+    );
+    let huge: Vec<Axis> = (0..5)
+        .map(|i| Axis::parse(&format!("k{i}.x=1,2,3,4,5,6,7,8,9,10")).unwrap())
+        .collect();
+    assert!(
+        sweep::grid(&huge)
+            .unwrap_err()
+            .to_string()
+            .contains("more than")
+    );
+}
+
+#[test]
+fn a_list_of_points_reads_values_with_commas_inside_brackets() {
+    let pts = sweep::list(
+        "# a comment\nloop.gains, run.form\n[0.6, 0.12, 0.008], joseph\n\n[0.3, 0.03, 0.001], \"ud\"\n",
+    )
+    .unwrap();
+    assert_eq!(pts.len(), 2);
+    assert_eq!(pts[0][0].0, "loop.gains");
+    assert_eq!(sweep::show(&pts[1][1].1), "ud");
+    let points = sweep::points(&short(), pts).unwrap();
+    assert_eq!(
+        points[0].scenario.loop_.gains.map(|g| g.map(f64::to_bits)),
+        Some([0.6f64, 0.12, 0.008].map(f64::to_bits))
+    );
+    let e = sweep::list("a.b, c.d\n1\n").unwrap_err().to_string();
+    assert!(
+        e.contains("line 2") && e.contains("1 fields for 2 keys"),
+        "{e}"
+    );
+    assert!(sweep::list("a.b\n").is_err());
+}
+
+/// Common random numbers: a key the conventional filter does not read (the loop's time
+/// constant) leaves its figures the same to the bit at every point, while the proposed
+/// filter's move; and the baro noise moves both.
+#[test]
+fn the_points_share_their_random_numbers() {
+    let sc = short();
+    let run = |axis: &str| {
+        let points =
+            sweep::points(&sc, sweep::grid(&[Axis::parse(axis).unwrap()]).unwrap()).unwrap();
+        points
+            .iter()
+            .map(|p| {
+                let r = p.scenario.resolve().unwrap();
+                simulate(&r, 1, |_, _, _| {}).unwrap()
+            })
+            .collect::<Vec<_>>()
+    };
+    let rms = |res: &[kestrel::vertical::reproduce::TrajectoryResult], v: &str| {
+        res[0]
+            .summary
+            .window_stats
+            .iter()
+            .filter(|w| w.variant == v)
+            .map(|w| w.rms.to_bits())
+            .collect::<Vec<_>>()
+    };
+    let t = run("loop.time_constant=3,5");
+    assert_eq!(
+        rms(&t[0], "conventional-feedback"),
+        rms(&t[1], "conventional-feedback")
+    );
+    assert_ne!(
+        rms(&t[0], "proposed-feedback"),
+        rms(&t[1], "proposed-feedback")
+    );
+    let n = run("sensor.baro.noise_sigma=2,4");
+    assert_ne!(
+        rms(&n[0], "conventional-feedback"),
+        rms(&n[1], "conventional-feedback")
+    );
+}
