@@ -74,6 +74,11 @@ struct RunOptions {
     /// and write how often each claim's verdict came out to replicates.md.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=1000))]
     replicates: u16,
+    /// Run only share K of N of the runs (K from 0, as Slurm array task ids count) and write
+    /// its partial result, `partial-K-of-N.kestrel`, into --out; `kestrel merge` combines the
+    /// N partials into this command's outputs.
+    #[arg(long, value_name = "K/N", conflicts_with = "replicates")]
+    shard: Option<kestrel_vertical::shard::Shard>,
 }
 
 #[derive(Subcommand)]
@@ -129,6 +134,25 @@ enum Command {
     },
     /// Print the embedded default scenario.
     Scenario,
+    /// Merge the partial results of `run --shard K/N` (every shard of one study) into the
+    /// outputs one machine would have written, byte for byte.
+    Merge {
+        /// The partials: `partial-K-of-N.kestrel` files, or directories holding them.
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// Output directory (the same rules as `reproduce --out`).
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Replace the output directory even if kestrel did not write it.
+        #[arg(long)]
+        force: bool,
+        /// Worker threads for the figures (0: all cores).
+        #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..=256))]
+        threads: u16,
+        /// Skip the figures.
+        #[arg(long)]
+        no_plots: bool,
+    },
     /// The forms lab: every form, mode and precision on the built-in cases against a
     /// double-double reference.
     Forms(forms::FormsOptions),
@@ -217,6 +241,9 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
         .map_err(|e| Failure::Usage(format!("invalid scenario: {e}")))?;
     preflight(&o.out, o.force)?;
     let threads = usize::from(o.threads);
+    if let Some(shard) = o.shard {
+        return run_shard(&resolved, shard, o, threads);
+    }
     let total = resolved.scenario.run.runs * resolved.trajectories.len();
     let bar = ProgressBar::new(total as u64);
     bar.set_style(
@@ -282,6 +309,103 @@ fn run_scenario(scenario: &Scenario, o: &RunOptions) -> Result<(), Failure> {
             if bad.len() > 5 { "; …" } else { "" }
         )));
     }
+    Ok(())
+}
+
+/// `run --shard K/N`: the shard's partial result into `--out`.
+fn run_shard(
+    resolved: &kestrel_vertical::scenario::Resolved,
+    shard: kestrel_vertical::shard::Shard,
+    o: &RunOptions,
+    threads: usize,
+) -> Result<(), Failure> {
+    let start = Instant::now();
+    let partial = kestrel_vertical::shard::simulate_shard(resolved, threads, shard, |_, _, _| {})
+        .map_err(|e| Failure::Runtime(e.to_string()))?;
+    let staging = kestrel_sim::output::Staging::begin(&o.out, replace_policy(o.force))
+        .map_err(output_failure)?;
+    staging
+        .write(&shard.file_name(), &partial.to_bytes())
+        .map_err(|e| Failure::Runtime(e.to_string()))?;
+    let out = staging.commit().map_err(output_failure)?;
+    let blocks = shard.blocks(resolved.scenario.run.runs);
+    note(&format!(
+        "shard {shard}: blocks {}..{} of {} ({} runs per block) x {} trajectories in {:.2} s; partial in {}",
+        blocks.start,
+        blocks.end,
+        kestrel_sim::block_count(resolved.scenario.run.runs),
+        kestrel_sim::block_size(resolved.scenario.run.runs),
+        resolved.trajectories.len(),
+        start.elapsed().as_secs_f64(),
+        out.join(shard.file_name()).display()
+    ));
+    Ok(())
+}
+
+/// `kestrel merge PARTS… --out DIR`.
+fn merge(
+    parts: &[PathBuf],
+    out: &Path,
+    force: bool,
+    threads: usize,
+    plots: bool,
+) -> Result<(), Failure> {
+    let mut files = Vec::new();
+    for p in parts {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| Failure::Usage(format!("{}: {e}", p.display())))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| {
+                    f.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("partial-") && n.ends_with(".kestrel"))
+                })
+                .collect();
+            if found.is_empty() {
+                return Err(Failure::Usage(format!(
+                    "{}: no partial-K-of-N.kestrel in this directory",
+                    p.display()
+                )));
+            }
+            found.sort();
+            files.extend(found);
+        } else {
+            files.push(p.clone());
+        }
+    }
+    let mut partials = Vec::with_capacity(files.len());
+    for f in &files {
+        let bytes =
+            std::fs::read(f).map_err(|e| Failure::Usage(format!("{}: {e}", f.display())))?;
+        partials.push(
+            kestrel_vertical::shard::Partial::from_bytes(&bytes)
+                .map_err(|e| Failure::Usage(format!("{}: {e}", f.display())))?,
+        );
+    }
+    let (resolved, results) = kestrel_vertical::shard::merge(&partials)
+        .map_err(|e| Failure::Usage(format!("merge: {e}")))?;
+    preflight(out, force)?;
+    let dir = reproduce::write(
+        &resolved,
+        &results,
+        out,
+        replace_policy(force),
+        plots,
+        threads,
+        &[],
+    )
+    .map_err(|e| match e {
+        ReproduceError::Output(e) => output_failure(e),
+        other => Failure::Runtime(other.to_string()),
+    })?;
+    note(&format!(
+        "{} partials merged: {} runs x {} trajectories; results in {}",
+        partials.len(),
+        resolved.scenario.run.runs,
+        resolved.trajectories.len(),
+        dir.display()
+    ));
     Ok(())
 }
 
@@ -521,6 +645,13 @@ fn main() -> ExitCode {
             force,
         } => observability(scenario, &heights, window, cumulative, out, force),
         Command::Scenario => emit(kestrel_vertical::scenario::PAPER_TOML),
+        Command::Merge {
+            parts,
+            out,
+            force,
+            threads,
+            no_plots,
+        } => merge(&parts, &out, force, usize::from(threads), !no_plots),
         Command::Forms(o) => forms::forms(&o),
         Command::Sweep(o) => sweep::sweep(&o),
     };

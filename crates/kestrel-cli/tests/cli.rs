@@ -408,3 +408,107 @@ fn a_small_sweep_writes_every_point_and_the_combined_outputs() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("sonar"));
     assert!(!bad.exists());
 }
+
+/// All files under `dir`, relative path to bytes.
+fn tree(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// `run --shard K/N` in separate processes, then `merge`: every output file byte-identical to
+/// one machine's `run`; merging refuses a missing or doubled shard, another seed, another shard
+/// count or a damaged partial, naming it, and writes nothing.
+#[test]
+fn shards_run_as_separate_processes_merge_to_the_single_machine_bytes() {
+    let dir = tmp("shards");
+    let file = dir.join("s.toml");
+    // 37 runs: blocks of 2 runs (19 blocks, the last of one run) split unevenly over 4 shards.
+    std::fs::write(
+        &file,
+        "[run]\nruns = 37\nduration = 30.0\nwindows = [[0.0, 10.0], [10.0, 30.0]]\n",
+    )
+    .unwrap();
+    let single = dir.join("single");
+    let o = run(&file, &single, &["--no-plots"]);
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let shard = |k: usize, n: usize, seed: &str| {
+        let out = dir.join(format!("part-{k}-{n}-{seed}"));
+        let o = run(
+            &file,
+            &out,
+            &["--shard", &format!("{k}/{n}"), "--seed", seed],
+        );
+        assert_eq!(o.status.code(), Some(0), "{o:?}");
+        out
+    };
+    // The scenario's seed is 2004: pass it explicitly, as a job array would.
+    let parts: Vec<PathBuf> = (0..4).map(|k| shard(k, 4, "2004")).collect();
+    let merge = |parts: &[&Path], out: &Path| {
+        kestrel()
+            .arg("merge")
+            .args(parts)
+            .arg("--out")
+            .arg(out)
+            .arg("--no-plots")
+            .output()
+            .unwrap()
+    };
+    let merged = dir.join("merged");
+    let all: Vec<&Path> = parts.iter().map(PathBuf::as_path).collect();
+    let o = merge(&all, &merged);
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let (a, b) = (tree(&single), tree(&merged));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (k, v) in &a {
+        assert!(v == &b[k], "{k} differs");
+    }
+    // Refusals, each naming what is wrong, each writing nothing.
+    let other_seed = shard(3, 4, "7");
+    let other_count = shard(0, 3, "2004");
+    let damaged = dir.join("damaged.kestrel");
+    let mut bytes = std::fs::read(parts[1].join("partial-1-of-4.kestrel")).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    std::fs::write(&damaged, bytes).unwrap();
+    let cases: Vec<(Vec<&Path>, &str)> = vec![
+        (vec![&parts[0], &parts[1], &parts[3]], "missing shards 2/4"),
+        (
+            vec![&parts[0], &parts[1], &parts[2], &parts[3], &parts[2]],
+            "shards given twice 2/4",
+        ),
+        (
+            vec![&parts[0], &parts[1], &parts[2], &other_seed],
+            "different scenarios",
+        ),
+        (
+            vec![&parts[0], &parts[1], &parts[2], &other_count],
+            "shards",
+        ),
+        (vec![&parts[0], &damaged], "truncated"),
+    ];
+    for (i, (ps, says)) in cases.iter().enumerate() {
+        let out = dir.join(format!("refused-{i}"));
+        let o = merge(ps, &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{says}: {err}");
+        assert!(err.contains(says), "{says}: {err}");
+        assert!(!out.exists());
+    }
+    assert!(
+        run(&file, &dir.join("x"), &["--shard", "4/4"])
+            .status
+            .code()
+            == Some(2)
+    );
+}

@@ -3,10 +3,17 @@
 //!
 //! Determinism: runs are processed in fixed chunks of [`CHUNK`] runs (independent of the
 //! thread count); within a chunk they execute in parallel (rayon), and their records are then
-//! folded into the accumulators strictly in run order (while the next chunk runs). Every
-//! floating-point sum is therefore formed in the same order whatever the number of threads,
-//! and the result is bit-for-bit the same with 1 thread or many. Memory is
-//! `O(2 CHUNK × record)` (the chunk running and the chunk being folded), not `O(runs)`.
+//! folded strictly in run order (while the next chunk runs). Every floating-point sum is
+//! therefore formed in the same order whatever the number of threads, and the result is
+//! bit-for-bit the same with 1 thread or many. Memory is `O(2 CHUNK × record)` (the chunk
+//! running and the chunk being folded) plus two accumulators, not `O(runs)`.
+//!
+//! The fold order is fixed by the number of runs alone: the runs are cut into
+//! [`block_count`] consecutive blocks of [`block_size`] (the last may be shorter), each block
+//! is summed in run order from zero, and the blocks are added to the total in block order.
+//! A share of the blocks computed elsewhere ([`run_blocks`], e.g. one task of a batch
+//! scheduler's array) and added in the same order ([`fold_blocks`]) gives the same sums to the
+//! bit as one machine's [`run`].
 
 use rayon::prelude::*;
 
@@ -16,6 +23,38 @@ use crate::stats::{Accumulator, Summary};
 
 /// Runs per chunk (fixed, so results do not depend on the thread count).
 pub const CHUNK: usize = 16;
+
+/// The most blocks the runs are folded in (see the module documentation): it bounds how many
+/// shards a study can be split into and the size of their partial results.
+pub const BLOCKS: usize = 32;
+
+/// Runs per block for a study of `runs` runs: `ceil(runs / BLOCKS)`, at least 1.
+pub fn block_size(runs: usize) -> usize {
+    runs.div_ceil(BLOCKS).max(1)
+}
+
+/// Blocks of a study of `runs` runs.
+pub fn block_count(runs: usize) -> usize {
+    runs.div_ceil(block_size(runs))
+}
+
+/// Adds `blocks` (the accumulators of consecutive blocks, in block order) into a total, as
+/// [`run`] does.
+///
+/// # Errors
+///
+/// A message if two blocks have different layouts.
+pub fn fold_blocks<'a>(
+    layout: &Layout,
+    settings: &Settings,
+    blocks: impl IntoIterator<Item = &'a Accumulator>,
+) -> Result<Accumulator, String> {
+    let mut total = Accumulator::new(layout, &settings.windows);
+    for b in blocks {
+        total.merge(b)?;
+    }
+    Ok(total)
+}
 
 /// An experiment: a layout and a function computing one run.
 pub trait Experiment: Sync {
@@ -54,19 +93,46 @@ pub enum SimError<E: std::error::Error> {
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     ThreadPool(String),
+    /// Blocks of different layouts were folded together.
+    #[error("fold: {0}")]
+    Fold(String),
 }
 
-/// Folds a chunk's records into the accumulators in run order; the first failed run's error
-/// (in run order) is returned. Returns the number of runs folded.
-fn fold<E: std::error::Error>(
-    acc: &mut Accumulator,
-    records: Vec<Result<RunRecord, SimError<E>>>,
-) -> Result<usize, SimError<E>> {
-    let n = records.len();
-    for rec in records {
-        acc.add(&rec?);
+/// The fold: each record into the current block's accumulator, in run order; a full block is
+/// handed to `emit`.
+struct Folder<'a, F> {
+    block: Accumulator,
+    size: usize,
+    layout: &'a Layout,
+    windows: &'a [(f64, f64)],
+    emit: F,
+}
+
+impl<F: FnMut(Accumulator) -> Result<(), String>> Folder<'_, F> {
+    /// Folds a chunk's records; the first failed run's error (in run order) is returned.
+    /// Returns the number of runs folded.
+    fn fold<E: std::error::Error>(
+        &mut self,
+        records: Vec<Result<RunRecord, SimError<E>>>,
+    ) -> Result<usize, SimError<E>> {
+        let n = records.len();
+        for rec in records {
+            self.block.add(&rec?);
+            if self.block.runs() == self.size {
+                self.flush()?;
+            }
+        }
+        Ok(n)
     }
-    Ok(n)
+
+    fn flush<E: std::error::Error>(&mut self) -> Result<(), SimError<E>> {
+        if self.block.runs() > 0 {
+            let full =
+                std::mem::replace(&mut self.block, Accumulator::new(self.layout, self.windows));
+            (self.emit)(full).map_err(SimError::Fold)?;
+        }
+        Ok(())
+    }
 }
 
 /// Runs the experiment; `progress(done, total)` is called after each chunk is folded.
@@ -124,13 +190,76 @@ fn fold<E: std::error::Error>(
 pub fn run<X: Experiment>(
     experiment: &X,
     settings: &Settings,
-    mut progress: impl FnMut(usize, usize),
+    progress: impl FnMut(usize, usize),
 ) -> Result<Summary, SimError<X::Error>> {
+    let layout = experiment.layout();
+    let mut total = Accumulator::new(&layout, &settings.windows);
+    drive(
+        experiment,
+        settings,
+        0..block_count(settings.runs),
+        |block| total.merge(&block),
+        progress,
+    )?;
+    Ok(total.finish(layout, settings))
+}
+
+/// Runs the blocks `blocks` (of the [`block_count`] of the study, see the module
+/// documentation) and returns their accumulators in block order: a share of the study that
+/// [`fold_blocks`] adds, with the other shares' blocks, to exactly [`run`]'s sums.
+/// `progress(done, total)` counts this share's runs.
+///
+/// # Errors
+///
+/// As [`run`]; [`SimError::Settings`] for blocks beyond the study's.
+pub fn run_blocks<X: Experiment>(
+    experiment: &X,
+    settings: &Settings,
+    blocks: std::ops::Range<usize>,
+    progress: impl FnMut(usize, usize),
+) -> Result<Vec<Accumulator>, SimError<X::Error>> {
+    if blocks.end > block_count(settings.runs) || blocks.start > blocks.end {
+        return Err(SimError::Settings("blocks beyond the study's"));
+    }
+    let mut out = Vec::with_capacity(blocks.len());
+    drive(
+        experiment,
+        settings,
+        blocks,
+        |block| {
+            out.push(block);
+            Ok(())
+        },
+        progress,
+    )?;
+    Ok(out)
+}
+
+/// Runs the runs of `blocks` and hands each block's accumulator to `emit`, in block order.
+fn drive<X: Experiment>(
+    experiment: &X,
+    settings: &Settings,
+    blocks: std::ops::Range<usize>,
+    emit: impl FnMut(Accumulator) -> Result<(), String> + Send,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(), SimError<X::Error>> {
     if settings.runs == 0 {
         return Err(SimError::Settings("runs must be > 0"));
     }
     let layout = experiment.layout();
-    let mut acc = Accumulator::new(&layout, &settings.windows);
+    let size = block_size(settings.runs);
+    let (first, last) = (
+        (blocks.start * size).min(settings.runs),
+        (blocks.end * size).min(settings.runs),
+    );
+    let total = last - first;
+    let mut folder = Folder {
+        block: Accumulator::new(&layout, &settings.windows),
+        size,
+        layout: &layout,
+        windows: &settings.windows,
+        emit,
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads)
         .build()
@@ -160,22 +289,23 @@ pub fn run<X: Experiment>(
     // critical path. The fold order, and so every sum, is the same as folding each chunk
     // after it finished.
     let (mut pending, mut folded) = (Vec::new(), 0);
-    let mut start = 0;
-    while start < settings.runs {
-        let end = (start + CHUNK).min(settings.runs);
+    let mut start = first;
+    while start < last {
+        let end = (start + CHUNK).min(last);
         let done = std::mem::take(&mut pending);
         let (records, result) =
-            pool.install(|| rayon::join(|| chunk(start, end), || fold(&mut acc, done)));
+            pool.install(|| rayon::join(|| chunk(start, end), || folder.fold(done)));
         folded += result?;
         if folded > 0 {
-            progress(folded, settings.runs);
+            progress(folded, total);
         }
         pending = records;
         start = end;
     }
-    folded += fold(&mut acc, pending)?;
-    progress(folded, settings.runs);
-    Ok(acc.finish(layout, settings))
+    folded += folder.fold(pending)?;
+    folder.flush()?;
+    progress(folded, total);
+    Ok(())
 }
 
 #[cfg(test)]
@@ -329,5 +459,124 @@ mod tests {
         let right = vec![1.0; epochs];
         let csv = crate::output::series_csv(&s, &[("extra", &right)]).unwrap();
         assert!(String::from_utf8(csv).unwrap().starts_with("time,extra,"));
+    }
+
+    /// Irrational errors, so that the order of the additions shows in the last bits.
+    struct Roots;
+
+    impl Experiment for Roots {
+        type Error = ToyError;
+        fn layout(&self) -> Layout {
+            let mut l = Layout::new(vec![0.0, 1.0, 2.0]);
+            l.add_variant("a", 1, 0);
+            l.add_variant("b", 1, 0);
+            l.add_channel("c", "m");
+            l.add_run_stat("s");
+            l
+        }
+        fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), ToyError> {
+            let l = self.layout();
+            let c = l.channel("c").unwrap_or_else(|| unreachable!());
+            let s = l.run_stat("s").unwrap_or_else(|| unreachable!());
+            for (i, v) in l.variant_ids().enumerate() {
+                for k in 0..3 {
+                    let x = ((seeds.run * 7 + k as u64 + 3 * i as u64) as f64).sqrt() / 3.0;
+                    out.set(v, c, k, x, x.ln_1p());
+                    out.set_nees(v, k, x * 1.1);
+                }
+                out.set_run_stat(v, s, (seeds.run as f64).cbrt());
+            }
+            Ok(())
+        }
+    }
+
+    fn bits(s: &Summary) -> String {
+        // Every number of the summary, exactly.
+        format!("{s:?}")
+    }
+
+    /// Any split of the blocks into shares, run separately and folded in block order, gives
+    /// the one-machine sums to the bit; and the shares survive their bytes to the bit.
+    #[test]
+    fn shares_of_the_blocks_fold_to_the_one_machine_result() {
+        for runs in [1, 5, 33, 100] {
+            let settings = Settings {
+                runs,
+                seed: 9,
+                threads: 2,
+                windows: vec![(0.0, 1.0), (1.0, 2.0)],
+            };
+            let whole = run(&Roots, &settings, |_, _| {}).unwrap();
+            let nb = block_count(runs);
+            assert!(nb <= BLOCKS && nb * block_size(runs) >= runs);
+            for shares in [1, 2, 3, 7] {
+                let mut blocks = Vec::new();
+                for k in 0..shares {
+                    let range = k * nb / shares..(k + 1) * nb / shares;
+                    for b in run_blocks(&Roots, &settings, range, |_, _| {}).unwrap() {
+                        let bytes = b.to_bytes();
+                        let (back, rest) = Accumulator::from_bytes(&bytes).unwrap();
+                        assert!(rest.is_empty());
+                        assert_eq!(back.to_bytes(), bytes);
+                        blocks.push(back);
+                    }
+                }
+                let layout = Roots.layout();
+                let total = fold_blocks(&layout, &settings, &blocks).unwrap();
+                assert_eq!(total.runs(), runs);
+                let merged = total.finish(layout, &settings);
+                assert_eq!(
+                    bits(&merged),
+                    bits(&whole),
+                    "{runs} runs in {shares} shares"
+                );
+            }
+        }
+        // Another association of the same sums differs in the last bits: the test can fail.
+        let settings = Settings {
+            runs: 100,
+            seed: 9,
+            threads: 1,
+            windows: vec![(0.0, 1.0)],
+        };
+        let layout = Roots.layout();
+        let blocks = run_blocks(&Roots, &settings, 0..block_count(100), |_, _| {}).unwrap();
+        let forward = fold_blocks(&layout, &settings, &blocks).unwrap();
+        let backward = fold_blocks(&layout, &settings, blocks.iter().rev()).unwrap();
+        assert_ne!(forward.to_bytes(), backward.to_bytes());
+    }
+
+    /// Damaged bytes are refused with a message, never a panic or a huge allocation.
+    #[test]
+    fn damaged_accumulator_bytes_are_refused() {
+        let settings = Settings {
+            runs: 3,
+            seed: 1,
+            threads: 1,
+            windows: vec![(0.0, 2.0)],
+        };
+        let b = &run_blocks(&Roots, &settings, 0..1, |_, _| {}).unwrap()[0];
+        let bytes = b.to_bytes();
+        for cut in [0, 3, 8, 20, bytes.len() / 2, bytes.len() - 1] {
+            assert!(
+                Accumulator::from_bytes(&bytes[..cut]).is_err(),
+                "cut at {cut}"
+            );
+        }
+        for at in (0..bytes.len()).step_by(7) {
+            let mut d = bytes.clone();
+            d[at] ^= 0xA5;
+            // A flipped byte inside a value may still parse (a different number); one in a
+            // header or a count must be refused; either way, no panic.
+            let _ = Accumulator::from_bytes(&d);
+        }
+        let mut huge = bytes.clone();
+        huge[8..16].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert!(Accumulator::from_bytes(&huge).is_err());
+        assert!(
+            Accumulator::from_bytes(b"KACC\x02\0\0\0")
+                .unwrap_err()
+                .contains("format 2")
+        );
     }
 }

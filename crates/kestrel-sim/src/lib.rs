@@ -33,7 +33,9 @@ pub fn available_memory() -> f64 {
         .map_or(FALLBACK, |kib| kib * 1024.0)
 }
 
-pub use engine::{CHUNK, Experiment, SimError, run};
+pub use engine::{
+    BLOCKS, CHUNK, Experiment, SimError, block_count, block_size, fold_blocks, run, run_blocks,
+};
 pub use record::{Channel, ChannelId, Layout, RecordError, RunRecord, Settings, StatId, VariantId};
 pub use seed::{SeedBank, Stream};
 pub use stats::Summary;

@@ -28,6 +28,36 @@ use serde::Serialize;
 
 use crate::record::{Layout, RunRecord, Settings};
 
+/// A reader of little-endian words whose counts are bounded by what is left to read (so a
+/// damaged count cannot make a huge allocation).
+struct Reader<'a> {
+    at: &'a [u8],
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        if self.at.len() < n {
+            return Err("truncated accumulator".into());
+        }
+        let (head, rest) = self.at.split_at(n);
+        self.at = rest;
+        Ok(head)
+    }
+    /// A count or an index, at most 2^48 (allocations are bounded by the bytes left, not by
+    /// it).
+    fn count(&mut self) -> Result<usize, String> {
+        let mut w = [0u8; 8];
+        w.copy_from_slice(self.take(8)?);
+        usize::try_from(u64::from_le_bytes(w))
+            .ok()
+            .filter(|&x| x <= 1 << 48)
+            .ok_or_else(|| "a count out of range".to_string())
+    }
+}
+
+/// The version of [`Accumulator::to_bytes`]'s format.
+pub const ACCUMULATOR_FORMAT: u32 = 1;
+
 /// Running sums over runs.
 #[derive(Debug, Clone)]
 pub struct Accumulator {
@@ -106,6 +136,212 @@ impl Accumulator {
             rs_sum2: vec![0.0; v * layout.run_stats.len()],
             rs_count: vec![0; v * layout.run_stats.len()],
         }
+    }
+
+    /// The runs added.
+    pub fn runs(&self) -> usize {
+        self.runs
+    }
+
+    /// Adds the sums of `other` (the runs after this one's, for the engine's fixed fold order:
+    /// see [`crate::engine`]) element by element, and appends its runs' window mean squares.
+    ///
+    /// # Errors
+    ///
+    /// A message if `other` has another layout or other windows.
+    pub fn merge(&mut self, other: &Accumulator) -> Result<(), String> {
+        if other.dims != self.dims
+            || other.windows != self.windows
+            || other.rs_sum.len() != self.rs_sum.len()
+        {
+            return Err(format!(
+                "accumulators of different layouts: dimensions {:?} and {:?}, windows {:?} and {:?}",
+                self.dims, other.dims, self.windows, other.windows
+            ));
+        }
+        let add = |a: &mut Vec<f64>, b: &Vec<f64>| {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += *y;
+            }
+        };
+        add(&mut self.sum_e, &other.sum_e);
+        add(&mut self.sum_e2, &other.sum_e2);
+        add(&mut self.sum_var, &other.sum_var);
+        add(&mut self.sum_nees, &other.sum_nees);
+        add(&mut self.sum_nis, &other.sum_nis);
+        add(&mut self.win_m, &other.win_m);
+        add(&mut self.win_m2, &other.win_m2);
+        add(&mut self.win_var, &other.win_var);
+        add(&mut self.win_mean, &other.win_mean);
+        add(&mut self.pair_d, &other.pair_d);
+        add(&mut self.pair_d2, &other.pair_d2);
+        add(&mut self.rs_sum, &other.rs_sum);
+        add(&mut self.rs_sum2, &other.rs_sum2);
+        for (x, y) in self.count_nis.iter_mut().zip(&other.count_nis) {
+            *x += *y;
+        }
+        for (x, y) in self.rs_count.iter_mut().zip(&other.rs_count) {
+            *x += *y;
+        }
+        self.run_m.extend_from_slice(&other.run_m);
+        self.runs += other.runs;
+        Ok(())
+    }
+
+    /// The accumulator as bytes (little-endian, versioned by [`ACCUMULATOR_FORMAT`]): read back
+    /// by [`Accumulator::from_bytes`] to the bit.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut b = Vec::new();
+        b.extend_from_slice(b"KACC");
+        b.extend_from_slice(&ACCUMULATOR_FORMAT.to_le_bytes());
+        let u = |b: &mut Vec<u8>, x: usize| b.extend_from_slice(&(x as u64).to_le_bytes());
+        u(&mut b, self.runs);
+        u(&mut b, self.dims.0);
+        u(&mut b, self.dims.1);
+        u(&mut b, self.dims.2);
+        u(&mut b, self.windows.len());
+        for &(lo, hi) in &self.windows {
+            u(&mut b, lo);
+            u(&mut b, hi);
+        }
+        u(&mut b, self.rs_sum.len() / self.dims.0.max(1));
+        for v in self.floats() {
+            u(&mut b, v.len());
+            for x in v {
+                b.extend_from_slice(&x.to_bits().to_le_bytes());
+            }
+        }
+        for v in [&self.count_nis, &self.rs_count] {
+            u(&mut b, v.len());
+            for &x in v {
+                u(&mut b, x);
+            }
+        }
+        b
+    }
+
+    fn floats(&self) -> [&Vec<f64>; 14] {
+        [
+            &self.sum_e,
+            &self.sum_e2,
+            &self.sum_var,
+            &self.sum_nees,
+            &self.sum_nis,
+            &self.win_m,
+            &self.win_m2,
+            &self.win_var,
+            &self.win_mean,
+            &self.pair_d,
+            &self.pair_d2,
+            &self.run_m,
+            &self.rs_sum,
+            &self.rs_sum2,
+        ]
+    }
+
+    /// Reads an accumulator written by [`Accumulator::to_bytes`] from the front of `bytes`,
+    /// returning it and the bytes after it.
+    ///
+    /// # Errors
+    ///
+    /// A message for another format version, a truncated input or lengths that do not fit
+    /// the dimensions.
+    pub fn from_bytes(bytes: &[u8]) -> Result<(Self, &[u8]), String> {
+        let mut r = Reader { at: bytes };
+        if r.take(4)? != b"KACC" {
+            return Err("not an accumulator".into());
+        }
+        let mut word = [0u8; 4];
+        word.copy_from_slice(r.take(4)?);
+        let version = u32::from_le_bytes(word);
+        if version != ACCUMULATOR_FORMAT {
+            return Err(format!(
+                "accumulator format {version}; this kestrel reads {ACCUMULATOR_FORMAT}"
+            ));
+        }
+        let runs = r.count()?;
+        let dims = (r.count()?, r.count()?, r.count()?);
+        let nw = r.count()?;
+        let mut windows = Vec::with_capacity(nw.min(r.at.len() / 16));
+        for _ in 0..nw {
+            windows.push((r.count()?, r.count()?));
+        }
+        let n_stats = r.count()?;
+        let mut floats: Vec<Vec<f64>> = Vec::with_capacity(14);
+        for _ in 0..14 {
+            let n = r.count()?;
+            let raw = r.take(n.checked_mul(8).ok_or("a count out of range")?)?;
+            floats.push(
+                raw.chunks_exact(8)
+                    .map(|c| {
+                        let mut w = [0u8; 8];
+                        w.copy_from_slice(c);
+                        f64::from_bits(u64::from_le_bytes(w))
+                    })
+                    .collect(),
+            );
+        }
+        let mut counts: Vec<Vec<usize>> = Vec::with_capacity(2);
+        for _ in 0..2 {
+            let n = r.count()?;
+            let mut v = Vec::with_capacity(n.min(r.at.len() / 8));
+            for _ in 0..n {
+                v.push(r.count()?);
+            }
+            counts.push(v);
+        }
+        let at = r.at;
+        let (v, c, e) = dims;
+        let w = windows.len();
+        let mul = |xs: &[usize]| xs.iter().try_fold(1usize, |p, &x| p.checked_mul(x));
+        let sizes = (|| {
+            let pairs = mul(&[v, v.saturating_sub(1)])? / 2;
+            let (vce, ve, vcw) = (mul(&[v, c, e])?, mul(&[v, e])?, mul(&[v, c, w])?);
+            let (pcw, rvcw, vs) = (
+                mul(&[pairs, c, w])?,
+                mul(&[runs, v, c, w])?,
+                mul(&[v, n_stats])?,
+            );
+            Some([
+                vce, vce, vce, ve, ve, vcw, vcw, vcw, vcw, pcw, pcw, rvcw, vs, vs, ve, vs,
+            ])
+        })()
+        .ok_or("accumulator dimensions out of range")?;
+        let lengths = floats
+            .iter()
+            .map(Vec::len)
+            .chain(counts.iter().map(Vec::len));
+        if lengths.zip(sizes).any(|(n, want)| n != want)
+            || windows.iter().any(|&(lo, hi)| lo > hi || hi > e)
+        {
+            return Err("accumulator lengths do not fit its dimensions".into());
+        }
+        let mut f = floats.into_iter();
+        let mut next = || f.next().unwrap_or_default();
+        let mut cs = counts.into_iter();
+        let acc = Accumulator {
+            runs,
+            dims,
+            sum_e: next(),
+            sum_e2: next(),
+            sum_var: next(),
+            sum_nees: next(),
+            sum_nis: next(),
+            count_nis: cs.next().unwrap_or_default(),
+            windows,
+            win_m: next(),
+            win_m2: next(),
+            win_var: next(),
+            win_mean: next(),
+            pair_d: next(),
+            pair_d2: next(),
+            scratch_m: vec![0.0; v * c * w],
+            run_m: next(),
+            rs_sum: next(),
+            rs_sum2: next(),
+            rs_count: cs.next().unwrap_or_default(),
+        };
+        Ok((acc, at))
     }
 
     /// Adds one run (call in run order for bit-reproducible sums).

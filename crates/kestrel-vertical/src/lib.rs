@@ -7,7 +7,8 @@
 //! trajectory ([`experiment`]), scenario files ([`scenario`]), and the reproduction with its
 //! outputs and the claim-by-claim report ([`reproduce`], [`report`]), and the observability
 //! analysis of the paper's filters ([`observability`]), a scenario's feedforward filters as
-//! forms-lab problems ([`forms`]), and parameter sweeps over scenario keys ([`sweep`]).
+//! forms-lab problems ([`forms`]), parameter sweeps over scenario keys ([`sweep`]), and
+//! studies split into shards and merged ([`shard`]).
 //!
 //! This crate exists because a mechanization needs both a model (`kestrel-ins`) and a
 //! numerical form (`kestrel-filter`), while the models must not depend on the forms.
@@ -21,6 +22,7 @@ pub mod reproduce;
 pub mod results;
 pub mod scenario;
 pub mod sensors;
+pub mod shard;
 pub mod sweep;
 pub mod variant;
 
