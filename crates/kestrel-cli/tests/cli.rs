@@ -334,6 +334,17 @@ fn a_small_run_writes_every_output() {
             "{f} missing or empty"
         );
     }
+    // Each variant's filter, with its sensors and its named states.
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let v = &json["variants"][0];
+    assert_eq!(v["name"], "conventional-feedback");
+    assert_eq!(v["sensors"], serde_json::json!(["baro", "gps"]));
+    assert_eq!(
+        v["states"],
+        serde_json::json!(["δh", "δv", "baro.bias", "baro.scale"])
+    );
+    assert_eq!(json["variants"][5]["states"], serde_json::json!([]));
     // The written scenario reproduces the run.
     let again = dir.join("again");
     let o = run(&out.join("scenario.toml"), &again, &["--no-plots"]);

@@ -416,6 +416,15 @@ pub fn write(
         "seed": resolved.scenario.run.seed,
         "form": resolved.form.id(),
         "gains": resolved.gains,
+        // Each variant's filter: its sensors and its assembled state, named.
+        "variants": resolved.variants.iter().map(|v| serde_json::json!({
+            "name": v.id(),
+            "paper": v.preset.is_some(),
+            "mechanization": v.spec.mechanization,
+            "compensation": v.spec.compensation,
+            "sensors": v.sensors.iter().map(|&k| resolved.sensors[k].name()).collect::<Vec<_>>(),
+            "states": v.model.as_ref().map_or(Vec::new(), |m| m.names.clone()),
+        })).collect::<Vec<_>>(),
         "trajectories": results.iter().map(|r| serde_json::json!({
             "name": r.name,
             "window_stats": r.summary.window_stats,
