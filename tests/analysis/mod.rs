@@ -1,5 +1,6 @@
 //! Observability and consistency analysis against analytic cases.
 
 mod consistency;
+mod convert;
 mod observability;
 mod system;

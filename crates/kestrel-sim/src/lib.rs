@@ -11,6 +11,7 @@
 //! - `plot` (feature `plots`, on by default): PNG/SVG figures with an embedded font.
 
 pub mod bootstrap;
+pub mod bytes;
 pub mod engine;
 pub mod output;
 #[cfg(feature = "plots")]

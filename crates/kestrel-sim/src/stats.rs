@@ -26,34 +26,8 @@
 use kestrel_core::stats::chi_square_quantile;
 use serde::Serialize;
 
+use crate::bytes::{Reader, put_word};
 use crate::record::{Layout, RunRecord, Settings};
-
-/// A reader of little-endian words whose counts are bounded by what is left to read (so a
-/// damaged count cannot make a huge allocation).
-struct Reader<'a> {
-    at: &'a [u8],
-}
-
-impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-        if self.at.len() < n {
-            return Err("truncated accumulator".into());
-        }
-        let (head, rest) = self.at.split_at(n);
-        self.at = rest;
-        Ok(head)
-    }
-    /// A count or an index, at most 2^48 (allocations are bounded by the bytes left, not by
-    /// it).
-    fn count(&mut self) -> Result<usize, String> {
-        let mut w = [0u8; 8];
-        w.copy_from_slice(self.take(8)?);
-        usize::try_from(u64::from_le_bytes(w))
-            .ok()
-            .filter(|&x| x <= 1 << 48)
-            .ok_or_else(|| "a count out of range".to_string())
-    }
-}
 
 /// The version of [`Accumulator::to_bytes`]'s format.
 pub const ACCUMULATOR_FORMAT: u32 = 1;
@@ -194,7 +168,7 @@ impl Accumulator {
         let mut b = Vec::new();
         b.extend_from_slice(b"KACC");
         b.extend_from_slice(&ACCUMULATOR_FORMAT.to_le_bytes());
-        let u = |b: &mut Vec<u8>, x: usize| b.extend_from_slice(&(x as u64).to_le_bytes());
+        let u = put_word;
         u(&mut b, self.runs);
         u(&mut b, self.dims.0);
         u(&mut b, self.dims.1);
@@ -247,29 +221,27 @@ impl Accumulator {
     /// A message for another format version, a truncated input or lengths that do not fit
     /// the dimensions.
     pub fn from_bytes(bytes: &[u8]) -> Result<(Self, &[u8]), String> {
-        let mut r = Reader { at: bytes };
+        let mut r = Reader::new(bytes);
         if r.take(4)? != b"KACC" {
             return Err("not an accumulator".into());
         }
-        let mut word = [0u8; 4];
-        word.copy_from_slice(r.take(4)?);
-        let version = u32::from_le_bytes(word);
+        let version = r.u32()?;
         if version != ACCUMULATOR_FORMAT {
             return Err(format!(
                 "accumulator format {version}; this kestrel reads {ACCUMULATOR_FORMAT}"
             ));
         }
-        let runs = r.count()?;
-        let dims = (r.count()?, r.count()?, r.count()?);
-        let nw = r.count()?;
-        let mut windows = Vec::with_capacity(nw.min(r.at.len() / 16));
+        let runs = r.word()?;
+        let dims = (r.word()?, r.word()?, r.word()?);
+        let nw = r.word()?;
+        let mut windows = Vec::with_capacity(nw.min(r.rest.len() / 16));
         for _ in 0..nw {
-            windows.push((r.count()?, r.count()?));
+            windows.push((r.word()?, r.word()?));
         }
-        let n_stats = r.count()?;
+        let n_stats = r.word()?;
         let mut floats: Vec<Vec<f64>> = Vec::with_capacity(14);
         for _ in 0..14 {
-            let n = r.count()?;
+            let n = r.word()?;
             let raw = r.take(n.checked_mul(8).ok_or("a count out of range")?)?;
             floats.push(
                 raw.chunks_exact(8)
@@ -283,14 +255,14 @@ impl Accumulator {
         }
         let mut counts: Vec<Vec<usize>> = Vec::with_capacity(2);
         for _ in 0..2 {
-            let n = r.count()?;
-            let mut v = Vec::with_capacity(n.min(r.at.len() / 8));
+            let n = r.word()?;
+            let mut v = Vec::with_capacity(n.min(r.rest.len() / 8));
             for _ in 0..n {
-                v.push(r.count()?);
+                v.push(r.word()?);
             }
             counts.push(v);
         }
-        let at = r.at;
+        let at = r.rest;
         let (v, c, e) = dims;
         let w = windows.len();
         let mul = |xs: &[usize]| xs.iter().try_fold(1usize, |p, &x| p.checked_mul(x));

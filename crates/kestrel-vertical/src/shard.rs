@@ -19,6 +19,7 @@
 
 use std::str::FromStr;
 
+use kestrel_sim::bytes::{Reader, put_text, put_word};
 use kestrel_sim::stats::Accumulator;
 use kestrel_sim::{Experiment, Settings};
 
@@ -174,56 +175,20 @@ pub fn simulate_shard(
     })
 }
 
-fn put(b: &mut Vec<u8>, x: usize) {
-    b.extend_from_slice(&(x as u64).to_le_bytes());
-}
-
-fn put_text(b: &mut Vec<u8>, s: &str) {
-    put(b, s.len());
-    b.extend_from_slice(s.as_bytes());
-}
-
-/// A cursor over a partial's bytes.
-struct Cursor<'a>(&'a [u8]);
-
-impl<'a> Cursor<'a> {
-    fn take(&mut self, n: usize) -> Result<&'a [u8], MergeError> {
-        if self.0.len() < n {
-            return Err(MergeError::Format("truncated partial".into()));
-        }
-        let (head, rest) = self.0.split_at(n);
-        self.0 = rest;
-        Ok(head)
-    }
-    fn word(&mut self) -> Result<usize, MergeError> {
-        let mut w = [0u8; 8];
-        w.copy_from_slice(self.take(8)?);
-        usize::try_from(u64::from_le_bytes(w))
-            .ok()
-            .filter(|&x| x <= 1 << 48)
-            .ok_or_else(|| MergeError::Format("a count out of range".into()))
-    }
-    fn text(&mut self) -> Result<String, MergeError> {
-        let n = self.word()?;
-        String::from_utf8(self.take(n)?.to_vec())
-            .map_err(|_| MergeError::Format("text that is not UTF-8".into()))
-    }
-}
-
 impl Partial {
     /// The partial as bytes.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut b = MAGIC.to_vec();
         b.extend_from_slice(&PARTIAL_FORMAT.to_le_bytes());
         put_text(&mut b, &self.version);
-        put(&mut b, self.shard.index);
-        put(&mut b, self.shard.count);
+        put_word(&mut b, self.shard.index);
+        put_word(&mut b, self.shard.count);
         put_text(&mut b, &self.scenario);
-        put(&mut b, self.blocks.len());
+        put_word(&mut b, self.blocks.len());
         for t in &self.blocks {
-            put(&mut b, t.len());
+            put_word(&mut b, t.len());
             for (k, acc) in t {
-                put(&mut b, *k);
+                put_word(&mut b, *k);
                 b.extend_from_slice(&acc.to_bytes());
             }
         }
@@ -237,38 +202,40 @@ impl Partial {
     /// [`MergeError::Format`] for bytes that are not a partial of this format, or are
     /// damaged or truncated.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, MergeError> {
-        let mut c = Cursor(bytes);
-        if c.take(8)? != MAGIC {
+        let format_error = |m: String| MergeError::Format(format!("partial result: {m}"));
+        let mut c = Reader::new(bytes);
+        if c.take(8).map_err(format_error)? != MAGIC {
             return Err(MergeError::Format("not a kestrel partial result".into()));
         }
-        let mut w = [0u8; 4];
-        w.copy_from_slice(c.take(4)?);
-        let format = u32::from_le_bytes(w);
+        let format = c.u32().map_err(format_error)?;
         if format != PARTIAL_FORMAT {
             return Err(MergeError::Format(format!(
                 "partial format {format}; this kestrel reads format {PARTIAL_FORMAT}"
             )));
         }
-        let version = c.text()?;
-        let (index, count) = (c.word()?, c.word()?);
+        let version = c.text().map_err(format_error)?;
+        let (index, count) = (
+            c.word().map_err(format_error)?,
+            c.word().map_err(format_error)?,
+        );
         if count == 0 || index >= count {
             return Err(MergeError::Format(format!("shard {index}/{count}")));
         }
-        let scenario = c.text()?;
-        let trajectories = c.word()?;
-        let mut blocks = Vec::with_capacity(trajectories.min(c.0.len()));
+        let scenario = c.text().map_err(format_error)?;
+        let trajectories = c.word().map_err(format_error)?;
+        let mut blocks = Vec::with_capacity(trajectories.min(c.rest.len()));
         for _ in 0..trajectories {
-            let n = c.word()?;
-            let mut t = Vec::with_capacity(n.min(c.0.len()));
+            let n = c.word().map_err(format_error)?;
+            let mut t = Vec::with_capacity(n.min(c.rest.len()));
             for _ in 0..n {
-                let k = c.word()?;
-                let (acc, rest) = Accumulator::from_bytes(c.0).map_err(MergeError::Format)?;
-                c.0 = rest;
+                let k = c.word().map_err(format_error)?;
+                let (acc, rest) = Accumulator::from_bytes(c.rest).map_err(format_error)?;
+                c.rest = rest;
                 t.push((k, acc));
             }
             blocks.push(t);
         }
-        if !c.0.is_empty() {
+        if !c.rest.is_empty() {
             return Err(MergeError::Format("bytes after the partial's end".into()));
         }
         Ok(Self {
