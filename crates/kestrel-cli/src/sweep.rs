@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use kestrel_sim::plot::Estimates;
-use kestrel_vertical::reproduce::{self, Overrides, ReproduceError, TrajectoryResult};
+use kestrel_vertical::reproduce::{self, ReproduceError, TrajectoryResult};
 use kestrel_vertical::sweep::{self, Axis, Point, Row};
 
 use crate::{Failure, emit, note, output_failure, preflight, read_scenario, replace_policy};
@@ -76,13 +76,9 @@ pub fn sweep(o: &SweepOptions) -> Result<(), Failure> {
     // Every point is checked before any runs, and the output path before any work.
     let points = sweep::points(&base, assignments).map_err(usage)?;
     let threads = usize::from(o.threads);
-    let mut resolved = Vec::with_capacity(points.len());
     for (i, p) in points.iter().enumerate() {
-        let r = reproduce::resolve(&p.scenario, &Overrides::default())
+        reproduce::check_footprint(&p.resolved, threads)
             .map_err(|e| Failure::Usage(format!("point {i} ({}): {e}", p.label())))?;
-        reproduce::check_footprint(&r, threads)
-            .map_err(|e| Failure::Usage(format!("point {i} ({}): {e}", p.label())))?;
-        resolved.push(r);
     }
     preflight(&o.out, o.force)?;
     let rt = |e: kestrel_sim::output::OutputError| Failure::Runtime(e.to_string());
@@ -90,7 +86,8 @@ pub fn sweep(o: &SweepOptions) -> Result<(), Failure> {
         .map_err(output_failure)?;
     let start = Instant::now();
     let mut results: Vec<Vec<TrajectoryResult>> = Vec::with_capacity(points.len());
-    for (i, (p, r)) in points.iter().zip(&resolved).enumerate() {
+    for (i, p) in points.iter().enumerate() {
+        let r = &p.resolved;
         let t = Instant::now();
         let res = reproduce::simulate(r, threads, |_, _, _| {})
             .map_err(|e| Failure::Runtime(format!("point {i} ({}): {e}", p.label())))?;

@@ -315,6 +315,17 @@ pub fn merge(parts: &[Partial]) -> Result<(Resolved, Vec<TrajectoryResult>), Mer
         .map_err(|e| MergeError::Study(format!("the partials' scenario: {e}")))?;
     let runs = resolved.scenario.run.runs;
     let nb = kestrel_sim::block_count(runs);
+    if let Some(p) = parts
+        .iter()
+        .find(|p| p.blocks.len() != resolved.trajectories.len())
+    {
+        return Err(MergeError::Study(format!(
+            "shard {} holds {} trajectories; the study has {}",
+            p.shard,
+            p.blocks.len(),
+            resolved.trajectories.len()
+        )));
+    }
     let mut out = Vec::with_capacity(resolved.trajectories.len());
     for i in 0..resolved.trajectories.len() {
         let mut blocks: Vec<&(usize, Accumulator)> = parts
@@ -323,11 +334,7 @@ pub fn merge(parts: &[Partial]) -> Result<(Resolved, Vec<TrajectoryResult>), Mer
             .collect();
         blocks.sort_by_key(|(k, _)| *k);
         let indices: Vec<usize> = blocks.iter().map(|(k, _)| *k).collect();
-        if indices != (0..nb).collect::<Vec<_>>()
-            || parts
-                .iter()
-                .any(|p| p.blocks.len() != resolved.trajectories.len())
-        {
+        if indices != (0..nb).collect::<Vec<_>>() {
             return Err(MergeError::Study(format!(
                 "trajectory {i}: the partials hold blocks {indices:?}; the study has blocks 0..{nb}"
             )));

@@ -219,13 +219,15 @@ fn set_in_array(
     })
 }
 
-/// One point of a sweep: its values and its scenario.
+/// One point of a sweep: its values, its scenario and the scenario resolved.
 #[derive(Debug, Clone)]
 pub struct Point {
     /// `(key, value)` per axis.
     pub values: Vec<(String, toml::Value)>,
     /// The scenario at this point.
     pub scenario: Scenario,
+    /// It resolved, ready to run.
+    pub resolved: crate::scenario::Resolved,
 }
 
 impl Point {
@@ -288,8 +290,12 @@ pub fn points(
         };
         let text = toml::to_string(&d).map_err(|e| point(ScenarioError::Parse(e.to_string())))?;
         let scenario = Scenario::from_toml(&text).map_err(point)?;
-        scenario.resolve().map_err(point)?;
-        out.push(Point { values, scenario });
+        let resolved = scenario.resolve().map_err(point)?;
+        out.push(Point {
+            values,
+            scenario,
+            resolved,
+        });
     }
     Ok(out)
 }
