@@ -1,6 +1,8 @@
 //! The cost of the paper's reproduction: the whole default `kestrel reproduce` simulation
 //! (100 runs x 3 trajectories x 6 mechanizations, no file output), one run of one trajectory
-//! (all six mechanizations on shared sensor data), and writing the outputs with figures.
+//! (all six mechanizations on shared sensor data), and writing the outputs with figures; and
+//! one run's INS integrations (the six navigators of the paper's variants over 600 s at
+//! 100 Hz), each navigator alone and all together (`mechanization::Lockstep`).
 //!
 //! Run: `cargo bench --bench reproduce`. Results: `docs/performance.md`.
 
@@ -10,7 +12,10 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use kestrel::sim::output::Replace;
 use kestrel::sim::{Experiment, RunRecord, SeedBank};
 use kestrel::vertical::Scenario;
+use kestrel::ins::channel::{BaroHold, DampingLoop, VerticalChannel};
+use kestrel::ins::gains::{LoopGains, LoopOrder};
 use kestrel::vertical::experiment::VerticalExperiment;
+use kestrel::vertical::mechanization::Lockstep;
 use kestrel::vertical::reproduce::{Overrides, resolve, simulate, write};
 
 fn reproduce(c: &mut Criterion) {
@@ -48,5 +53,50 @@ fn reproduce(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, reproduce);
+/// The paper's six navigators (two free-inertial channels, four loops) over one run's
+/// specific force, in 10-sample filter intervals: each alone, then all together.
+fn ins(c: &mut Criterion) {
+    let gains = LoopGains::from_time_constant(LoopOrder::Third, 5.0).expect("gains");
+    let f: Vec<f64> = (0..60_000)
+        .map(|i| 9.80665 + 0.1 * (i as f64 * 0.037).sin())
+        .collect();
+    let dt = 0.01;
+    let channel = VerticalChannel { h: 100.0, v: 1.0 };
+    let lp = DampingLoop::new(gains, 100.0, 1.0, 0.0, BaroHold::Error);
+    let mut g = c.benchmark_group("ins");
+    g.bench_function("six-navigators-alone", |b| {
+        b.iter(|| {
+            let (mut cs, mut ls) = ([channel; 2], [lp; 4]);
+            for c in &mut cs {
+                for &fi in &f {
+                    c.step(fi, 0.0, 0.0, dt);
+                }
+            }
+            for l in &mut ls {
+                for &fi in &f {
+                    l.step(fi, dt);
+                }
+            }
+            black_box((cs, ls))
+        })
+    });
+    g.bench_function("six-navigators-together", |b| {
+        b.iter(|| {
+            let (mut cs, mut ls) = ([channel; 2], [lp; 4]);
+            let mut lk = Lockstep::default();
+            for interval in f.chunks(10) {
+                lk.clear();
+                let c_slots = cs.map(|c| lk.add_channel(c));
+                let l_slots = ls.map(|l| lk.add_loop(l));
+                lk.integrate(interval, dt);
+                cs = c_slots.map(|s| lk.channel(s));
+                ls = l_slots.map(|s| lk.damping_loop(s));
+            }
+            black_box((cs, ls))
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, reproduce, ins);
 criterion_main!(benches);

@@ -11,19 +11,27 @@
 //! predict, the baro update, the GPS update at GPS epochs, the INS reset (feedback); for the
 //! proposed filter, predict (`Φ` at the loop height of `t_{j-1}`), the GPS update, the loop and
 //! baro-correction reset (feedback), then the baro sample into the loop; then recording.
+//!
+//! A run flies its variants together, epoch by epoch, and integrates all their navigators at
+//! once over each interval ([`Lockstep`]): each navigator's INS is a serial chain through a
+//! division, and the chains of six navigators overlap. Every record is the same to the bit
+//! as the variant's flown alone (a unit test compares them).
 
-use kestrel_core::MeasurementModel;
 use kestrel_core::noise::white;
+use kestrel_core::{DiscreteStep, MeasurementModel};
 use kestrel_filter::{AnyFilter, FilterError, KalmanFilter, UpdateMode, UpdateOutcome};
 use kestrel_ins::aiding::{self, Kinematics, Track};
 use kestrel_ins::channel::{DampingLoop, VerticalChannel};
 use kestrel_ins::constants::gravity;
+use kestrel_ins::proposed::AffineStep;
 use kestrel_ins::sensors::Accelerometer;
 use kestrel_ins::trajectory::{Trajectory, TruthSamples};
 use kestrel_sim::{ChannelId, Experiment, Layout, RunRecord, SeedBank, StatId, VariantId};
 use nalgebra::{Matrix1, SMatrix, SVector, Vector1};
 
-use crate::mechanization::{BlockAt, FreeInertial, LoopNavigator, Navigator, with_states};
+use crate::mechanization::{
+    Assembled, BlockAt, FreeInertial, Lockstep, LoopNavigator, LoopSlot, Navigator, with_states,
+};
 use crate::scenario::{Initial, Resolved};
 use crate::variant::{Compensation, Mechanization, ResolvedVariant};
 
@@ -122,7 +130,7 @@ impl<const N: usize> MeasurementModel<f64, N, 1> for ScalarMeasurement<N> {
     }
 }
 
-/// What a filter sees in [`VerticalExperiment::fly`], epoch by epoch: its time update and every
+/// What a filter sees in flight ([`VerticalExperiment::fly`]), epoch by epoch: its time update and every
 /// scalar update it is given (before the gate decides). The Monte Carlo passes [`NoTap`]
 /// (compiled away); the forms lab records the inputs with it ([`crate::forms`]).
 /// Matrices are column-major slices of the filter's dimension.
@@ -133,6 +141,21 @@ pub(crate) trait Tap {
     fn update(&mut self, h: &[f64], r: f64, z: f64);
     /// The end of an epoch.
     fn end_epoch(&mut self);
+}
+
+impl<T: Tap + ?Sized> Tap for &mut T {
+    #[inline(always)]
+    fn step(&mut self, phi: &[f64], qd: &[f64]) {
+        (**self).step(phi, qd);
+    }
+    #[inline(always)]
+    fn update(&mut self, h: &[f64], r: f64, z: f64) {
+        (**self).update(h, r, z);
+    }
+    #[inline(always)]
+    fn end_epoch(&mut self) {
+        (**self).end_epoch();
+    }
 }
 
 /// The tap that records nothing.
@@ -409,167 +432,48 @@ impl VerticalExperiment {
         })
     }
 
-    /// Flies variant `v` (handle `vi` in the layout) with a filter of the compiled size `N`,
-    /// showing `tap` what the filter sees; `stats`: whether to record the per-run innovation
-    /// statistics.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn fly<const N: usize, Nav: Navigator>(
+    /// Flies `flights` (variants of one run on its sensor data `s`) epoch by epoch, their
+    /// navigators integrated together over each interval ([`Lockstep`]). Each flight performs
+    /// the operations it would alone, in the same order, so every record is the same to the
+    /// bit as a variant flown alone.
+    fn fly(
         &self,
-        vi: VariantId,
-        v: &ResolvedVariant,
-        mut nav: Nav,
+        flights: &mut [Box<dyn Flight + '_>],
         s: &SensorData,
-        stats: bool,
         out: &mut RunRecord,
-        tap: &mut impl Tap,
     ) -> Result<(), RunError> {
         let r = &self.resolved;
-        let Some(model) = v.model.as_ref() else {
-            return Ok(());
-        };
-        let (dt, bdt) = (r.ins_dt(), r.baro_dt());
-        let steps = model
-            .steps::<N>()
-            .map_err(|e| RunError::at(v, 0.0)(e.into()))?;
-        let affine = model.is_affine();
-        let mut step = *steps.base();
-        let mut kf = AnyFilter::new(
-            r.form,
-            SVector::<f64, N>::zeros(),
-            model.prior::<N>(),
-            UpdateMode::Sequential,
-        )
-        .map_err(|source| RunError::Prior {
-            variant: v.id().into(),
-            source,
-            fields: v.fields.as_str().into(),
-        })?;
-        let feedback = v.spec.compensation == Compensation::Feedback;
-        let mut inn: Vec<Innovations> = (0..model.measured.len())
-            .map(|_| Innovations {
-                residuals: Vec::with_capacity(r.baro_epochs + 1),
-                nis: Vec::with_capacity(r.baro_epochs + 1),
-                rejected: 0,
-            })
-            .collect();
-        let mut truth_x = SVector::<f64, N>::zeros();
+        let (dt, ipb) = (r.ins_dt(), r.ins_per_baro);
+        let mut ls = Lockstep::default();
         for j in 0..=r.baro_epochs {
-            let t = j as f64 * bdt;
             if j > 0 {
-                let h_op = nav.operating_point(kf.state()[0]);
-                nav.integrate(&s.f[(j - 1) * r.ins_per_baro..j * r.ins_per_baro], dt);
-                if affine {
-                    // Φ(h) set in place: Q_d and its factors are not copied per epoch.
-                    steps
-                        .set_at(h_op, &mut step)
-                        .map_err(|e| RunError::at(v, t)(e.into()))?;
+                ls.clear();
+                for f in flights.iter_mut() {
+                    f.begin_interval(&mut ls);
                 }
-                tap.step(step.phi().as_slice(), step.qd().as_slice());
-                kf.predict(&step).map_err(RunError::at(v, t))?;
+                ls.integrate(&s.f[(j - 1) * ipb..j * ipb], dt);
             }
-            let mut applied = false;
-            for (m, b) in model.measured.iter().enumerate() {
-                let Some(y) = s.tracks[b.sensor].readings[j] else {
-                    continue;
-                };
-                let sensor = &*r.sensors[b.sensor];
-                let at = nav.kinematics(t);
-                let row = aiding::row(sensor, &at);
-                let mut h = SMatrix::<f64, 1, N>::zeros();
-                b.fill(&row, h.as_mut_slice());
-                let z = row.q - y;
-                tap.update(h.as_slice(), row.r, z);
-                let o = kf
-                    .update(
-                        &ScalarMeasurement { h, r: row.r },
-                        &(),
-                        &Vector1::new(z),
-                        v.gate,
-                    )
-                    .map_err(RunError::at(v, t))?;
-                let i = o.innovation();
-                match o {
-                    UpdateOutcome::Accepted(_) => {
-                        applied = true;
-                        inn[m].residuals.push(i.residual[0] / i.s[(0, 0)].sqrt());
-                        inn[m].nis.push(i.nis);
-                    }
-                    UpdateOutcome::Rejected(_) => inn[m].rejected += 1,
-                }
-                if Some(b.sensor) == r.nis_sensor {
-                    out.set_nis(vi, j, i.nis);
-                }
+            for f in flights.iter_mut() {
+                f.epoch(j, &ls, out)?;
             }
-            if feedback && applied {
-                let c = kf.reset(nav.resets()).map_err(RunError::at(v, t))?;
-                nav.feedback(c.as_slice());
-            }
-            nav.end_epoch(j);
-            tap.end_epoch();
-            let x = kf.state();
-            let p = kf.covariance();
-            let k = j * r.ins_per_baro;
-            let truth = Kinematics {
-                t,
-                h: self.truth.h[k],
-                v: self.truth.v[k],
-            };
-            let at = nav.kinematics(t);
-            let hd = &self.handles;
-            out.set(vi, hd.altitude, j, at.h - x[0] - truth.h, p[(0, 0)]);
-            out.set(vi, hd.velocity, j, at.v - x[1] - truth.v, p[(1, 1)]);
-            nav.true_errors(j, &truth, truth_x.as_mut_slice());
-            for b in &model.measured {
-                let st = s.tracks[b.sensor].states_at(j);
-                truth_x.as_mut_slice()[b.offset..b.offset + b.len].copy_from_slice(st);
-            }
-            out.set_nees(vi, j, kf.nees(&(truth_x - x)).unwrap_or(f64::NAN));
         }
-        for (m, b) in model.measured.iter().enumerate() {
-            if let Some(ids) = stats
-                .then(|| self.handles.stats[b.sensor].as_ref())
-                .flatten()
-            {
-                inn[m].record(vi, ids, v.gate.is_some(), out);
-            }
+        for f in flights.iter_mut() {
+            f.finish(out);
         }
         Ok(())
     }
 
-    /// The loop alone (no filter): its errors, no variance.
-    fn fly_loop(
-        &self,
+    /// The flight of variant `v` (handle `vi`) on the run's sensor data, showing `tap` what
+    /// its filter sees; `stats`: whether to record the per-run innovation statistics. `None`
+    /// for a variant with nothing to fly.
+    pub(crate) fn flight<'a, Tp: Tap + 'a>(
+        &'a self,
         vi: VariantId,
-        mut nav: LoopNavigator<'_>,
-        s: &SensorData,
-        out: &mut RunRecord,
-    ) {
-        let r = &self.resolved;
-        let (dt, bdt) = (r.ins_dt(), r.baro_dt());
-        for j in 0..=r.baro_epochs {
-            if j > 0 {
-                nav.integrate(&s.f[(j - 1) * r.ins_per_baro..j * r.ins_per_baro], dt);
-            }
-            nav.end_epoch(j);
-            let k = j * r.ins_per_baro;
-            let at = nav.kinematics(j as f64 * bdt);
-            let hd = &self.handles;
-            out.set(vi, hd.altitude, j, at.h - self.truth.h[k], f64::NAN);
-            out.set(vi, hd.velocity, j, at.v - self.truth.v[k], f64::NAN);
-        }
-    }
-
-    /// Runs variant `v` (handle `vi`) on the run's sensor data, showing `tap` what its filter
-    /// sees (`stats` as for `fly`).
-    pub(crate) fn run_variant(
-        &self,
-        vi: VariantId,
-        v: &ResolvedVariant,
-        s: &SensorData,
+        v: &'a ResolvedVariant,
+        s: &'a SensorData,
         stats: bool,
-        out: &mut RunRecord,
-        tap: &mut impl Tap,
-    ) -> Result<(), RunError> {
+        tap: Tp,
+    ) -> Result<Option<Box<dyn Flight + 'a>>, RunError> {
         let r = &self.resolved;
         let (h0, v0) = (
             self.truth.h[0] + s.initial[0],
@@ -580,12 +484,7 @@ impl VerticalExperiment {
                 let nav = FreeInertial {
                     ins: VerticalChannel { h: h0, v: v0 },
                 };
-                let n = v.nees_dof();
-                with_states!(
-                    n,
-                    |N| self.fly::<N, _>(vi, v, nav, s, stats, out, tap),
-                    Ok(())
-                )
+                self.filtered(vi, v, nav, s, stats, tap)
             }
             (Mechanization::Proposed | Mechanization::Loop, Some(input)) => {
                 let lp = DampingLoop::new(
@@ -618,19 +517,283 @@ impl VerticalExperiment {
                     v.spec.linearise,
                 );
                 if v.model.is_none() {
-                    self.fly_loop(vi, nav, s, out);
-                    return Ok(());
+                    return Ok(Some(Box::new(Unfiltered {
+                        x: self,
+                        vi,
+                        nav,
+                        slot: LoopSlot::default(),
+                    })));
                 }
-                let n = v.nees_dof();
-                with_states!(
-                    n,
-                    |N| self.fly::<N, _>(vi, v, nav, s, stats, out, tap),
-                    Ok(())
-                )
+                self.filtered(vi, v, nav, s, stats, tap)
             }
-            _ => Ok(()),
+            _ => Ok(None),
         }
     }
+
+    /// The flight of variant `v`'s filter over `nav` (`None` if it has no filter or more
+    /// states than the sizes compiled, which the resolved scenario refuses).
+    #[allow(clippy::too_many_arguments)]
+    fn filtered<'a, Nv: Navigator + 'a, Tp: Tap + 'a>(
+        &'a self,
+        vi: VariantId,
+        v: &'a ResolvedVariant,
+        nav: Nv,
+        s: &'a SensorData,
+        stats: bool,
+        tap: Tp,
+    ) -> Result<Option<Box<dyn Flight + 'a>>, RunError> {
+        let Some(model) = v.model.as_ref() else {
+            return Ok(None);
+        };
+        with_states!(
+            model.len(),
+            |N| Ok(Some(Box::new(Filtered::<N, _, _>::new(
+                self, vi, v, model, nav, s, stats, tap
+            )?))),
+            Ok(None)
+        )
+    }
+
+    /// Runs variant `v` (handle `vi`) alone on the run's sensor data, showing `tap` what its
+    /// filter sees (`stats` as for [`VerticalExperiment::flight`]).
+    pub(crate) fn run_variant(
+        &self,
+        vi: VariantId,
+        v: &ResolvedVariant,
+        s: &SensorData,
+        stats: bool,
+        out: &mut RunRecord,
+        tap: &mut impl Tap,
+    ) -> Result<(), RunError> {
+        match self.flight(vi, v, s, stats, tap)? {
+            Some(f) => self.fly(&mut [f], s, out),
+            None => Ok(()),
+        }
+    }
+}
+
+/// One variant in flight through a run ([`VerticalExperiment::fly`] drives it).
+pub(crate) trait Flight {
+    /// Before the interval into the next epoch: loads the navigator's INS into `ls`.
+    fn begin_interval(&mut self, ls: &mut Lockstep);
+    /// Epoch `j`, its interval integrated in `ls` (for `j > 0`): takes the INS back, then
+    /// the filter's steps and the records.
+    fn epoch(&mut self, j: usize, ls: &Lockstep, out: &mut RunRecord) -> Result<(), RunError>;
+    /// After the last epoch: the per-run statistics.
+    fn finish(&mut self, out: &mut RunRecord);
+}
+
+/// A filtered variant in flight with a filter of the compiled size `N`: the loop of the
+/// module documentation, one epoch per [`Flight::epoch`].
+struct Filtered<'a, const N: usize, Nv: Navigator, Tp> {
+    x: &'a VerticalExperiment,
+    vi: VariantId,
+    v: &'a ResolvedVariant,
+    model: &'a Assembled,
+    nav: Nv,
+    s: &'a SensorData,
+    stats: bool,
+    tap: Tp,
+    steps: AffineStep<f64, N>,
+    /// Whether `Φ` depends on the height ([`Assembled::is_affine`]).
+    affine: bool,
+    step: DiscreteStep<f64, N>,
+    kf: AnyFilter<f64, N>,
+    inn: Vec<Innovations>,
+    truth_x: SVector<f64, N>,
+    /// The operating point of the next interval's `Φ(h)`.
+    h_op: f64,
+    slot: Nv::Slot,
+}
+
+impl<'a, const N: usize, Nv: Navigator, Tp: Tap> Filtered<'a, N, Nv, Tp> {
+    /// Builds the filter from the model's prior.
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        x: &'a VerticalExperiment,
+        vi: VariantId,
+        v: &'a ResolvedVariant,
+        model: &'a Assembled,
+        nav: Nv,
+        s: &'a SensorData,
+        stats: bool,
+        tap: Tp,
+    ) -> Result<Self, RunError> {
+        let r = &x.resolved;
+        let steps = model
+            .steps::<N>()
+            .map_err(|e| RunError::at(v, 0.0)(e.into()))?;
+        let kf = AnyFilter::new(
+            r.form,
+            SVector::<f64, N>::zeros(),
+            model.prior::<N>(),
+            UpdateMode::Sequential,
+        )
+        .map_err(|source| RunError::Prior {
+            variant: v.id().into(),
+            source,
+            fields: v.fields.as_str().into(),
+        })?;
+        let inn = (0..model.measured.len())
+            .map(|_| Innovations {
+                residuals: Vec::with_capacity(r.baro_epochs + 1),
+                nis: Vec::with_capacity(r.baro_epochs + 1),
+                rejected: 0,
+            })
+            .collect();
+        Ok(Self {
+            x,
+            vi,
+            v,
+            model,
+            nav,
+            s,
+            stats,
+            tap,
+            step: *steps.base(),
+            steps,
+            affine: model.is_affine(),
+            kf,
+            inn,
+            truth_x: SVector::zeros(),
+            h_op: 0.0,
+            slot: Nv::Slot::default(),
+        })
+    }
+}
+
+impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> {
+    fn begin_interval(&mut self, ls: &mut Lockstep) {
+        self.h_op = self.nav.operating_point(self.kf.state()[0]);
+        self.slot = self.nav.begin_interval(ls);
+    }
+
+    fn epoch(&mut self, j: usize, ls: &Lockstep, out: &mut RunRecord) -> Result<(), RunError> {
+        let (x, v, s) = (self.x, self.v, self.s);
+        let r = &x.resolved;
+        let t = j as f64 * r.baro_dt();
+        if j > 0 {
+            self.nav.end_interval(ls, self.slot);
+            if self.affine {
+                // Φ(h) set in place: Q_d and its factors are not copied per epoch.
+                self.steps
+                    .set_at(self.h_op, &mut self.step)
+                    .map_err(|e| RunError::at(v, t)(e.into()))?;
+            }
+            self.tap
+                .step(self.step.phi().as_slice(), self.step.qd().as_slice());
+            self.kf.predict(&self.step).map_err(RunError::at(v, t))?;
+        }
+        let mut applied = false;
+        for (m, b) in self.model.measured.iter().enumerate() {
+            let Some(y) = s.tracks[b.sensor].readings[j] else {
+                continue;
+            };
+            let sensor = &*r.sensors[b.sensor];
+            let at = self.nav.kinematics(t);
+            let row = aiding::row(sensor, &at);
+            let mut h = SMatrix::<f64, 1, N>::zeros();
+            b.fill(&row, h.as_mut_slice());
+            let z = row.q - y;
+            self.tap.update(h.as_slice(), row.r, z);
+            let o = self
+                .kf
+                .update(
+                    &ScalarMeasurement { h, r: row.r },
+                    &(),
+                    &Vector1::new(z),
+                    v.gate,
+                )
+                .map_err(RunError::at(v, t))?;
+            let i = o.innovation();
+            let inn = &mut self.inn[m];
+            match o {
+                UpdateOutcome::Accepted(_) => {
+                    applied = true;
+                    inn.residuals.push(i.residual[0] / i.s[(0, 0)].sqrt());
+                    inn.nis.push(i.nis);
+                }
+                UpdateOutcome::Rejected(_) => inn.rejected += 1,
+            }
+            if Some(b.sensor) == r.nis_sensor {
+                out.set_nis(self.vi, j, i.nis);
+            }
+        }
+        if v.spec.compensation == Compensation::Feedback && applied {
+            let c = self
+                .kf
+                .reset(self.nav.resets())
+                .map_err(RunError::at(v, t))?;
+            self.nav.feedback(c.as_slice());
+        }
+        self.nav.end_epoch(j);
+        self.tap.end_epoch();
+        let xh = self.kf.state();
+        let p = self.kf.covariance();
+        let k = j * r.ins_per_baro;
+        let truth = Kinematics {
+            t,
+            h: x.truth.h[k],
+            v: x.truth.v[k],
+        };
+        let at = self.nav.kinematics(t);
+        let (vi, hd) = (self.vi, &x.handles);
+        out.set(vi, hd.altitude, j, at.h - xh[0] - truth.h, p[(0, 0)]);
+        out.set(vi, hd.velocity, j, at.v - xh[1] - truth.v, p[(1, 1)]);
+        let tx = self.truth_x.as_mut_slice();
+        self.nav.true_errors(j, &truth, tx);
+        for b in &self.model.measured {
+            let st = s.tracks[b.sensor].states_at(j);
+            tx[b.offset..b.offset + b.len].copy_from_slice(st);
+        }
+        out.set_nees(
+            vi,
+            j,
+            self.kf.nees(&(self.truth_x - xh)).unwrap_or(f64::NAN),
+        );
+        Ok(())
+    }
+
+    fn finish(&mut self, out: &mut RunRecord) {
+        if !self.stats {
+            return;
+        }
+        for (m, b) in self.model.measured.iter().enumerate() {
+            if let Some(ids) = self.x.handles.stats[b.sensor].as_ref() {
+                self.inn[m].record(self.vi, ids, self.v.gate.is_some(), out);
+            }
+        }
+    }
+}
+
+/// The loop alone in flight (no filter): its errors, no variance.
+struct Unfiltered<'a> {
+    x: &'a VerticalExperiment,
+    vi: VariantId,
+    nav: LoopNavigator<'a>,
+    slot: LoopSlot,
+}
+
+impl Flight for Unfiltered<'_> {
+    fn begin_interval(&mut self, ls: &mut Lockstep) {
+        self.slot = self.nav.begin_interval(ls);
+    }
+
+    fn epoch(&mut self, j: usize, ls: &Lockstep, out: &mut RunRecord) -> Result<(), RunError> {
+        let (x, r) = (self.x, &self.x.resolved);
+        if j > 0 {
+            self.nav.end_interval(ls, self.slot);
+        }
+        self.nav.end_epoch(j);
+        let k = j * r.ins_per_baro;
+        let at = self.nav.kinematics(j as f64 * r.baro_dt());
+        let hd = &x.handles;
+        out.set(self.vi, hd.altitude, j, at.h - x.truth.h[k], f64::NAN);
+        out.set(self.vi, hd.velocity, j, at.v - x.truth.v[k], f64::NAN);
+        Ok(())
+    }
+
+    fn finish(&mut self, _: &mut RunRecord) {}
 }
 
 impl Experiment for VerticalExperiment {
@@ -642,9 +805,47 @@ impl Experiment for VerticalExperiment {
 
     fn run(&self, seeds: SeedBank, out: &mut RunRecord) -> Result<(), RunError> {
         let s = self.sensors(seeds)?;
+        let mut flights = Vec::with_capacity(self.resolved.variants.len());
         for (&vi, v) in self.handles.variants.iter().zip(&self.resolved.variants) {
-            self.run_variant(vi, v, &s, true, out, &mut NoTap)?;
+            flights.extend(self.flight(vi, v, &s, true, NoTap)?);
         }
-        Ok(())
+        self.fly(&mut flights, &s, out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Scenario;
+
+    /// A run flies its variants together ([`VerticalExperiment::fly`]): every record must be
+    /// the same, to the bit, as each variant flown alone (the serial loop), for the paper's
+    /// six variants and for declared, gated ones measuring a third sensor.
+    #[test]
+    fn variants_flown_together_record_what_each_records_alone() {
+        let radar = Scenario::from_toml(include_str!("../../../scenarios/radar.toml"))
+            .expect("radar scenario");
+        for sc in [Scenario::paper(), radar] {
+            let resolved = sc.resolve().expect("resolves");
+            let x = VerticalExperiment::new(&resolved, 1).expect("trajectory II");
+            let layout = x.layout();
+            for run in [0, 7] {
+                let seeds = SeedBank { master: 3, run };
+                let mut together = RunRecord::new(&layout);
+                x.run(seeds, &mut together).expect("run");
+                let s = x.sensors(seeds).expect("sensors");
+                let mut alone = RunRecord::new(&layout);
+                for (&vi, v) in x.handles.variants.iter().zip(&resolved.variants) {
+                    x.run_variant(vi, v, &s, true, &mut alone, &mut NoTap)
+                        .expect("variant");
+                }
+                let bits = |r: &RunRecord| {
+                    [&r.error, &r.variance, &r.nees, &r.nis, &r.run_stat]
+                        .map(|v| v.iter().map(|e| e.to_bits()).collect::<Vec<_>>())
+                };
+                assert_eq!(bits(&together), bits(&alone));
+                assert!(together.nees.iter().any(|e| e.is_finite()));
+            }
+        }
     }
 }

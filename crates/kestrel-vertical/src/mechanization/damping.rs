@@ -9,7 +9,7 @@
 use kestrel_ins::aiding::{Kinematics, Track};
 use kestrel_ins::channel::DampingLoop;
 
-use super::{BlockAt, Navigator};
+use super::{BlockAt, Lockstep, LoopSlot, Navigator};
 use crate::variant::Linearisation;
 
 /// The damping loop with its input barometer's applied corrections.
@@ -57,11 +57,15 @@ impl<'a> LoopNavigator<'a> {
 }
 
 impl Navigator for LoopNavigator<'_> {
+    type Slot = LoopSlot;
     #[inline]
-    fn integrate(&mut self, f: &[f64], dt: f64) {
-        for &fi in f {
-            self.lp.step(fi, dt);
-        }
+    fn begin_interval(&self, ls: &mut Lockstep) -> LoopSlot {
+        ls.add_loop(self.lp)
+    }
+    /// Takes the loop back and propagates the applied bias correction over the interval.
+    #[inline]
+    fn end_interval(&mut self, ls: &Lockstep, slot: LoopSlot) {
+        self.lp = ls.damping_loop(slot);
         self.applied[0] *= self.decay;
     }
     #[inline]

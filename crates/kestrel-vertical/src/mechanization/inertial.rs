@@ -4,7 +4,7 @@
 use kestrel_ins::aiding::Kinematics;
 use kestrel_ins::channel::VerticalChannel;
 
-use super::Navigator;
+use super::{ChannelSlot, Lockstep, Navigator};
 
 /// The free-inertial channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -14,11 +14,14 @@ pub struct FreeInertial {
 }
 
 impl Navigator for FreeInertial {
+    type Slot = ChannelSlot;
     #[inline]
-    fn integrate(&mut self, f: &[f64], dt: f64) {
-        for &fi in f {
-            self.ins.step(fi, 0.0, 0.0, dt);
-        }
+    fn begin_interval(&self, ls: &mut Lockstep) -> ChannelSlot {
+        ls.add_channel(self.ins)
+    }
+    #[inline]
+    fn end_interval(&mut self, ls: &Lockstep, slot: ChannelSlot) {
+        self.ins = ls.channel(slot);
     }
     #[inline]
     fn kinematics(&self, t: f64) -> Kinematics {

@@ -6,7 +6,8 @@
 //! [`crate::experiment`]):
 //!
 //! 1. `j > 0`: the operating point `h_op` of `Φ(h)` is taken, the navigator integrates the
-//!    interval's specific force, the filter predicts with `Φ(h_op)`, `Q_d`;
+//!    interval's specific force (every variant's navigator together, [`Lockstep`]), the
+//!    filter predicts with `Φ(h_op)`, `Q_d`;
 //! 2. each measured sensor with a reading at `t_j`, in the variant's order: the scalar update
 //!    `m = q(nav) - y`, `H` from [`kestrel_ins::aiding::row`] (gated if the variant has a
 //!    gate);
@@ -21,10 +22,12 @@
 mod assembly;
 mod damping;
 mod inertial;
+mod lockstep;
 
 pub use assembly::{Assembled, BlockAt, CorePrior, Fixed};
 pub use damping::LoopNavigator;
 pub use inertial::FreeInertial;
+pub use lockstep::{ChannelSlot, Lockstep, LoopSlot};
 
 use kestrel_ins::aiding::Kinematics;
 
@@ -75,8 +78,12 @@ pub(crate) use with_states;
 /// A navigation system whose errors a filter estimates: it integrates the specific force,
 /// gives the solution the sensors are predicted at, and takes the filter's corrections.
 pub trait Navigator {
-    /// Integrates one filter interval of specific-force samples `f`, each over `dt`.
-    fn integrate(&mut self, f: &[f64], dt: f64);
+    /// Where its INS sits in a [`Lockstep`].
+    type Slot: Copy + Default;
+    /// Before a filter interval: loads its INS into `ls`, which integrates it.
+    fn begin_interval(&self, ls: &mut Lockstep) -> Self::Slot;
+    /// After the interval: takes its integrated INS back from `slot` of `ls`.
+    fn end_interval(&mut self, ls: &Lockstep, slot: Self::Slot);
     /// The navigation solution at time `t`.
     fn kinematics(&self, t: f64) -> Kinematics;
     /// The height at which the next interval's `Φ(h)` is evaluated, given the filter's
