@@ -184,25 +184,19 @@ pub fn psd_sqrt<T: Scalar, const N: usize>(
 /// Cholesky pivot that is not `> 0`, NaN included).
 ///
 /// One fused pass: the Cholesky factor `P = L L^T`, row by row,
-/// `L_ij = (P_ij - Σ_{k<j} L_ik L_jk) · (1 / L_jj)`, `L_ii = sqrt(P_ii - Σ_{k<i} L_ik²)`, and
-/// with each row the forward substitution `y_i = (e_i - Σ_{k<i} L_ik y_k) · (1 / L_ii)`; then
+/// `L_ij = (P_ij - Σ_{k<j} L_ik L_jk) / L_jj`, `L_ii = sqrt(P_ii - Σ_{k<i} L_ik²)`, and with
+/// each row the forward substitution `y_i = (e_i - Σ_{k<i} L_ik y_k) / L_ii`; then
 /// `e^T P^{-1} e = e^T L^{-T} L^{-1} e = ||y||²`. Only the lower triangle of `P` is read.
-/// Cost about `N³/3 + N²` flops, `N` square roots and `N` divisions, with no back substitution
-/// and no stored solution (Golub & Van Loan, *Matrix Computations*, §4.2; Higham, *Accuracy
-/// and Stability of Numerical Algorithms*, §10.1, for the backward error
-/// `|ΔP| <= γ_{N+1} |L| |L^T|` with a division per entry; the reciprocal adds one rounding per
-/// entry, `γ_{N+2}`). The reciprocal `1 / sqrt(d)` of a positive finite pivot neither
-/// overflows nor underflows (the square root halves the exponent). A NaN in `e` propagates to
-/// the result.
+/// Cost about `N³/3 + N²` flops and `N` square roots, with no back substitution and no stored
+/// solution (Golub & Van Loan, *Matrix Computations*, §4.2; Higham, *Accuracy and Stability of
+/// Numerical Algorithms*, §10.1, for the backward error `|ΔP| <= γ_{N+1} |L| |L^T|`). A NaN in
+/// `e` propagates to the result.
 #[inline]
 pub fn mahalanobis_sq<T: Scalar, const N: usize>(
     e: &SVector<T, N>,
     p: &SMatrix<T, N, N>,
 ) -> Option<T> {
     let mut l = [[T::zero(); N]; N];
-    // `1 / L_jj`: one division per row instead of one per entry, off the dependency chain
-    // that runs from each pivot to the next.
-    let mut inv = [T::zero(); N];
     let mut y = [T::zero(); N];
     let mut sum = T::zero();
     for i in 0..N {
@@ -211,7 +205,7 @@ pub fn mahalanobis_sq<T: Scalar, const N: usize>(
             for (lik, ljk) in l[i].iter().zip(&l[j]).take(j) {
                 s -= *lik * *ljk;
             }
-            l[i][j] = s * inv[j];
+            l[i][j] = s / l[j][j];
         }
         let (mut d, mut r) = (p[(i, i)], e[i]);
         for k in 0..i {
@@ -222,8 +216,8 @@ pub fn mahalanobis_sq<T: Scalar, const N: usize>(
         if d.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
             return None;
         }
-        inv[i] = T::one() / Float::sqrt(d);
-        y[i] = r * inv[i];
+        l[i][i] = Float::sqrt(d);
+        y[i] = r / l[i][i];
         sum += y[i] * y[i];
     }
     Some(sum)
@@ -304,15 +298,13 @@ mod tests {
 
     #[test]
     fn mahalanobis_of_known_cases() {
-        // Diagonal P: Σ (e_i · (1 / sqrt(p_i)))², each term rounded four times (square root,
-        // reciprocal, product, square) and the sum three times: at most 7 ε/2 relative.
+        // Diagonal P: Σ e_i² / p_i, each term rounded twice and the sum three times.
         let p = SMatrix::<f64, 3, 3>::from_diagonal(&Vector3::new(4.0, 0.25, 9.0));
         let e = Vector3::new(2.0, 0.5, -3.0);
         let got = mahalanobis_sq(&e, &p).unwrap();
         assert!((got - 3.0).abs() <= 8.0 * f64::EPSILON * 3.0, "{got}");
         // [[2,1],[1,2]]^{-1} = [[2,-1],[-1,2]]/3: e = (1, 1) gives 2/3, e = (1, -1) gives 2.
-        // A dozen roundings of at most ε/2 each (6 ε to first order: the products by e_i = ±1
-        // and by L_10 = 1 · (1 / sqrt 2) are exact); the two subtractions,
+        // A dozen roundings of at most ε/2 each (6 ε to first order); the two subtractions,
         // 2 - 1/2 and 1 ∓ 1/2, amplify their inputs' errors at most twofold: under 16 ε
         // (measured: 0.25 ε and 0).
         let p2 = nalgebra::Matrix2::new(2.0, 1.0, 1.0, 2.0);
