@@ -202,7 +202,9 @@ pub fn mahalanobis_sq<T: Scalar, const N: usize>(
     for i in 0..N {
         for j in 0..i {
             let mut s = p[(i, j)];
-            for (lik, ljk) in l[i].iter().zip(&l[j]).take(j) {
+            // Slices of length `j`: zipping whole rows and taking `j` kept this sum from
+            // being unrolled, which doubled the cost of the whole function.
+            for (lik, ljk) in l[i][..j].iter().zip(&l[j][..j]) {
                 s -= *lik * *ljk;
             }
             l[i][j] = s / l[j][j];
