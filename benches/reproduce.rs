@@ -9,11 +9,11 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use kestrel::ins::channel::{BaroHold, DampingLoop, VerticalChannel};
+use kestrel::ins::gains::{LoopGains, LoopOrder};
 use kestrel::sim::output::Replace;
 use kestrel::sim::{Experiment, RunRecord, SeedBank};
 use kestrel::vertical::Scenario;
-use kestrel::ins::channel::{BaroHold, DampingLoop, VerticalChannel};
-use kestrel::ins::gains::{LoopGains, LoopOrder};
 use kestrel::vertical::experiment::VerticalExperiment;
 use kestrel::vertical::mechanization::Lockstep;
 use kestrel::vertical::reproduce::{Overrides, resolve, simulate, write};

@@ -363,6 +363,12 @@ fn bad_sensor_and_variant_tables_name_their_field() {
             "holds its last baro error",
         ),
         (
+            // An outage that takes only the last epoch's reading (t = 600 s) is one all the same.
+            "[[outage]]\nsensor = \"baro\"\nstart = 600.0\nend = 700.0\n".into(),
+            "outage[0]",
+            "holds its last baro error",
+        ),
+        (
             // Likewise before the input's first reading, when the loop runs open.
             "[[sensor]]\nname = \"baro\"\nkind = \"baro\"\nrate_hz = 10.0\nfirst = 5.0\nnoise_sigma = 3.0\n[[sensor]]\nname = \"gps\"\nkind = \"gps\"\nrate_hz = 1.0\nnoise_sigma = 15.0\n".into(),
             "sensor[0].first",
@@ -390,6 +396,14 @@ fn bad_sensor_and_variant_tables_name_their_field() {
             msg.contains(field) && msg.contains(says),
             "error for {toml:?} does not name {field} ({says}): {msg}"
         );
+    }
+    // An outage of the loop's input that removes no reading of the run (after its last
+    // epoch, or between two epochs) changes nothing the proposed filter models: accepted.
+    for (start, end) in [(600.05, 700.0), (100.01, 100.09)] {
+        let toml = format!("[[outage]]\nsensor = \"baro\"\nstart = {start}\nend = {end}\n");
+        Scenario::from_toml(&toml)
+            .and_then(|s| s.resolve())
+            .unwrap_or_else(|e| panic!("outage [{start}, {end}) refused: {e}"));
     }
     // More states than the compiled filter sizes: five barometers of two states each on the
     // INS's two.

@@ -906,7 +906,19 @@ impl Scenario {
                     // may fly either.
                     if spec.mechanization == Mechanization::Proposed {
                         let first = sensors[k].common().first;
-                        let gap = match self.outage.iter().position(|o| o.sensor == spec.input) {
+                        // Only an outage that removes a reading at an epoch of the run
+                        // (`t_j = j Δt`, the times the sensors are simulated at) matters.
+                        let epochs = (self.run.duration / dt).round() as usize;
+                        let drops = |o: &OutageSpec| {
+                            (0..=epochs)
+                                .map(|j| j as f64 * dt)
+                                .any(|t| o.start <= t && t < o.end)
+                        };
+                        let gap = match self
+                            .outage
+                            .iter()
+                            .position(|o| o.sensor == spec.input && drops(o))
+                        {
                             Some(i) => Some((
                                 format!("outage[{i}]"),
                                 "holds its last baro error through the outage".to_string(),
