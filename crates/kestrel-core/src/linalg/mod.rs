@@ -1,6 +1,6 @@
 //! Small dense kernels the numerical forms need, on fixed-size nalgebra matrices.
 //!
-//! - [`udu`]: the `U D U^T` factorisation (unit upper-triangular `U`, diagonal `D`) of a
+//! - [`udu()`]: the `U D U^T` factorisation (unit upper-triangular `U`, diagonal `D`) of a
 //!   symmetric positive semi-definite matrix, and [`udu_reconstruct`]. Bierman (1977),
 //!   *Factorization Methods for Discrete Sequential Estimation*, §III.
 //! - [`mwgs_upper`]: Thornton's modified weighted Gram-Schmidt re-factorisation
@@ -12,7 +12,7 @@
 //!   giving a lower-triangular `S` with `S S^T = A A^T + B B^T`: the array time update of the
 //!   square-root covariance filter. Golub & Van Loan, *Matrix Computations*, §5.1; Verhaegen &
 //!   Van Dooren (1986), IEEE TAC 31(10).
-//! - [`congruence`]: the covariance time update `Φ P Φ^T + Q`, computed as one triangle and
+//! - [`congruence()`]: the covariance time update `Φ P Φ^T + Q`, computed as one triangle and
 //!   mirrored (an exactly symmetric result for less work than the full product).
 //! - finiteness and structure: [`all_finite`], [`is_diagonal`].
 //! - [`mahalanobis_sq`]: `e^T P^{-1} e` by one fused Cholesky factorisation and forward

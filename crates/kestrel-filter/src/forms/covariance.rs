@@ -17,7 +17,7 @@
 //! At the optimal gain the two are algebraically equal.
 //!
 //! The time update mirrors the upper triangle of `Φ P Φ^T`
-//! ([`congruence`](kestrel_core::linalg::congruence)), so `P⁻` is exactly symmetric; only the
+//! ([`congruence`]), so `P⁻` is exactly symmetric; only the
 //! measurement update can leave rounding-level asymmetry in the stored `P`.
 
 use kestrel_core::linalg::{all_finite, asymmetry, congruence, mahalanobis_sq, min_eigenvalue};
