@@ -475,6 +475,13 @@ impl VerticalExperiment {
         tap: Tp,
     ) -> Result<Option<Box<dyn Flight + 'a>>, RunError> {
         let r = &self.resolved;
+        let c = Context {
+            x: self,
+            vi,
+            v,
+            s,
+            stats,
+        };
         let (h0, v0) = (
             self.truth.h[0] + s.initial[0],
             self.truth.v[0] + s.initial[1],
@@ -484,7 +491,7 @@ impl VerticalExperiment {
                 let nav = FreeInertial {
                     ins: VerticalChannel { h: h0, v: v0 },
                 };
-                self.filtered(vi, v, nav, s, stats, tap)
+                filtered(c, nav, tap)
             }
             (Mechanization::Proposed | Mechanization::Loop, Some(input)) => {
                 let lp = DampingLoop::new(
@@ -518,40 +525,15 @@ impl VerticalExperiment {
                 );
                 if v.model.is_none() {
                     return Ok(Some(Box::new(Unfiltered {
-                        x: self,
-                        vi,
+                        c,
                         nav,
                         slot: LoopSlot::default(),
                     })));
                 }
-                self.filtered(vi, v, nav, s, stats, tap)
+                filtered(c, nav, tap)
             }
             _ => Ok(None),
         }
-    }
-
-    /// The flight of variant `v`'s filter over `nav` (`None` if it has no filter or more
-    /// states than the sizes compiled, which the resolved scenario refuses).
-    #[allow(clippy::too_many_arguments)]
-    fn filtered<'a, Nv: Navigator + 'a, Tp: Tap + 'a>(
-        &'a self,
-        vi: VariantId,
-        v: &'a ResolvedVariant,
-        nav: Nv,
-        s: &'a SensorData,
-        stats: bool,
-        tap: Tp,
-    ) -> Result<Option<Box<dyn Flight + 'a>>, RunError> {
-        let Some(model) = v.model.as_ref() else {
-            return Ok(None);
-        };
-        with_states!(
-            model.len(),
-            |N| Ok(Some(Box::new(Filtered::<N, _, _>::new(
-                self, vi, v, model, nav, s, stats, tap
-            )?))),
-            Ok(None)
-        )
     }
 
     /// Runs variant `v` (handle `vi`) alone on the run's sensor data, showing `tap` what its
@@ -572,6 +554,36 @@ impl VerticalExperiment {
     }
 }
 
+/// What a flight reads: the experiment, the variant and its handle in the layout, the run's
+/// sensor data, and whether to record the per-run innovation statistics.
+#[derive(Clone, Copy)]
+struct Context<'a> {
+    x: &'a VerticalExperiment,
+    vi: VariantId,
+    v: &'a ResolvedVariant,
+    s: &'a SensorData,
+    stats: bool,
+}
+
+/// The flight of the variant's filter over `nav` (`None` if it has no filter or more states
+/// than the sizes compiled, which the resolved scenario refuses).
+fn filtered<'a, Nv: Navigator + 'a, Tp: Tap + 'a>(
+    c: Context<'a>,
+    nav: Nv,
+    tap: Tp,
+) -> Result<Option<Box<dyn Flight + 'a>>, RunError> {
+    let Some(model) = c.v.model.as_ref() else {
+        return Ok(None);
+    };
+    with_states!(
+        model.len(),
+        |N| Ok(Some(Box::new(Filtered::<N, _, _>::new(
+            c, model, nav, tap
+        )?))),
+        Ok(None)
+    )
+}
+
 /// One variant in flight through a run ([`VerticalExperiment::fly`] drives it).
 pub(crate) trait Flight {
     /// Before the interval into the next epoch: loads the navigator's INS into `ls`.
@@ -586,13 +598,9 @@ pub(crate) trait Flight {
 /// A filtered variant in flight with a filter of the compiled size `N`: the loop of the
 /// module documentation, one epoch per [`Flight::epoch`].
 struct Filtered<'a, const N: usize, Nv: Navigator, Tp> {
-    x: &'a VerticalExperiment,
-    vi: VariantId,
-    v: &'a ResolvedVariant,
+    c: Context<'a>,
     model: &'a Assembled,
     nav: Nv,
-    s: &'a SensorData,
-    stats: bool,
     tap: Tp,
     steps: AffineStep<f64, N>,
     /// Whether `Φ` depends on the height ([`Assembled::is_affine`]).
@@ -608,18 +616,8 @@ struct Filtered<'a, const N: usize, Nv: Navigator, Tp> {
 
 impl<'a, const N: usize, Nv: Navigator, Tp: Tap> Filtered<'a, N, Nv, Tp> {
     /// Builds the filter from the model's prior.
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        x: &'a VerticalExperiment,
-        vi: VariantId,
-        v: &'a ResolvedVariant,
-        model: &'a Assembled,
-        nav: Nv,
-        s: &'a SensorData,
-        stats: bool,
-        tap: Tp,
-    ) -> Result<Self, RunError> {
-        let r = &x.resolved;
+    fn new(c: Context<'a>, model: &'a Assembled, nav: Nv, tap: Tp) -> Result<Self, RunError> {
+        let (r, v) = (&c.x.resolved, c.v);
         let steps = model
             .steps::<N>()
             .map_err(|e| RunError::at(v, 0.0)(e.into()))?;
@@ -642,13 +640,9 @@ impl<'a, const N: usize, Nv: Navigator, Tp: Tap> Filtered<'a, N, Nv, Tp> {
             })
             .collect();
         Ok(Self {
-            x,
-            vi,
-            v,
+            c,
             model,
             nav,
-            s,
-            stats,
             tap,
             step: *steps.base(),
             steps,
@@ -669,7 +663,7 @@ impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> 
     }
 
     fn epoch(&mut self, j: usize, ls: &Lockstep, out: &mut RunRecord) -> Result<(), RunError> {
-        let (x, v, s) = (self.x, self.v, self.s);
+        let Context { x, vi, v, s, .. } = self.c;
         let r = &x.resolved;
         let t = j as f64 * r.baro_dt();
         if j > 0 {
@@ -716,7 +710,7 @@ impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> 
                 UpdateOutcome::Rejected(_) => inn.rejected += 1,
             }
             if Some(b.sensor) == r.nis_sensor {
-                out.set_nis(self.vi, j, i.nis);
+                out.set_nis(vi, j, i.nis);
             }
         }
         if v.spec.compensation == Compensation::Feedback && applied {
@@ -737,7 +731,7 @@ impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> 
             v: x.truth.v[k],
         };
         let at = self.nav.kinematics(t);
-        let (vi, hd) = (self.vi, &x.handles);
+        let hd = &x.handles;
         out.set(vi, hd.altitude, j, at.h - xh[0] - truth.h, p[(0, 0)]);
         out.set(vi, hd.velocity, j, at.v - xh[1] - truth.v, p[(1, 1)]);
         let tx = self.truth_x.as_mut_slice();
@@ -755,12 +749,15 @@ impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> 
     }
 
     fn finish(&mut self, out: &mut RunRecord) {
-        if !self.stats {
+        let Context {
+            x, vi, v, stats, ..
+        } = self.c;
+        if !stats {
             return;
         }
         for (m, b) in self.model.measured.iter().enumerate() {
-            if let Some(ids) = self.x.handles.stats[b.sensor].as_ref() {
-                self.inn[m].record(self.vi, ids, self.v.gate.is_some(), out);
+            if let Some(ids) = x.handles.stats[b.sensor].as_ref() {
+                self.inn[m].record(vi, ids, v.gate.is_some(), out);
             }
         }
     }
@@ -768,8 +765,7 @@ impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> 
 
 /// The loop alone in flight (no filter): its errors, no variance.
 struct Unfiltered<'a> {
-    x: &'a VerticalExperiment,
-    vi: VariantId,
+    c: Context<'a>,
     nav: LoopNavigator<'a>,
     slot: LoopSlot,
 }
@@ -780,7 +776,8 @@ impl Flight for Unfiltered<'_> {
     }
 
     fn epoch(&mut self, j: usize, ls: &Lockstep, out: &mut RunRecord) -> Result<(), RunError> {
-        let (x, r) = (self.x, &self.x.resolved);
+        let Context { x, vi, .. } = self.c;
+        let r = &x.resolved;
         if j > 0 {
             self.nav.end_interval(ls, self.slot);
         }
@@ -788,8 +785,8 @@ impl Flight for Unfiltered<'_> {
         let k = j * r.ins_per_baro;
         let at = self.nav.kinematics(j as f64 * r.baro_dt());
         let hd = &x.handles;
-        out.set(self.vi, hd.altitude, j, at.h - x.truth.h[k], f64::NAN);
-        out.set(self.vi, hd.velocity, j, at.v - x.truth.v[k], f64::NAN);
+        out.set(vi, hd.altitude, j, at.h - x.truth.h[k], f64::NAN);
+        out.set(vi, hd.velocity, j, at.v - x.truth.v[k], f64::NAN);
         Ok(())
     }
 
