@@ -1,14 +1,15 @@
 //! The INS integrations of one run's navigators, done together.
 //!
 //! Every variant of a run integrates the same specific-force samples `f_i` over each filter
-//! interval: the free-inertial channel (eq. 1, rectangular in `f`),
+//! interval, by the steps of [`kestrel_ins::channel`]: the free-inertial channel,
 //!
 //! ```text
 //!   a_i = f_i - g(h_i) + u_v,   h_{i+1} = h_i + (v_i + u_h) Δt + a_i Δt²/2,   v_{i+1} = v_i + a_i Δt
 //! ```
 //!
-//! with `g(h) = g0 (R / (R + h))²`, and the damping loop, which adds its corrections
-//! `u_h = -K1 e`, `u_v = -K2 e - a` and `a ← a + K3 e Δt` (eq. 6). Each navigator's steps form
+//! with `g(h) = g0 (R / (R + h))²` and `u_h = u_v = 0`, and the damping loop of the paper's
+//! eq. 1, whose corrections are `u_h = -K1 e`, `u_v = -K2 e - a` and `a ← a + K3 e Δt` for its
+//! held baro error `e`. Each navigator's steps form
 //! one serial dependency chain through the division in `g(h)`, so one navigator alone keeps
 //! the processor waiting on that division. [`Lockstep`] steps all of them sample by sample,
 //! so that the independent chains overlap; each navigator performs exactly the operations it

@@ -75,8 +75,9 @@ macro_rules! with_states {
 }
 pub(crate) use with_states;
 
-/// A navigation system whose errors a filter estimates: it integrates the specific force,
-/// gives the solution the sensors are predicted at, and takes the filter's corrections.
+/// A navigation system whose errors a filter estimates: its INS integrates the specific force
+/// (in a [`Lockstep`], with the run's other navigators), it gives the solution the sensors are
+/// predicted at, and it takes the filter's corrections.
 pub trait Navigator {
     /// Where its INS sits in a [`Lockstep`].
     type Slot: Copy + Default;
