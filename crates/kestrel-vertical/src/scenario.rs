@@ -598,7 +598,7 @@ impl Scenario {
             return Err(invalid("trajectory", "trajectory names must be unique"));
         }
         let sensors = self.sensors(kinds, bdt, r.duration)?;
-        let variants = self.variants(&sensors, gains, bdt)?;
+        let variants = self.variants(&sensors, gains, bdt, baro_epochs)?;
         let nis_sensor = sensors.iter().position(|s| s.kind() == "gps");
         let paper = PaperSensors::find(&sensors, bdt);
         Ok(Resolved {
@@ -783,12 +783,14 @@ impl Scenario {
         Ok(out)
     }
 
-    /// The variants of `run.variants`, presets or declared, with their assembled models.
+    /// The variants of `run.variants`, presets or declared, with their assembled models (`dt`
+    /// the filter interval, `epochs` its count per run).
     fn variants(
         &self,
         sensors: &[SensorRef],
         gains: LoopGains,
         dt: f64,
+        epochs: usize,
     ) -> Result<Vec<ResolvedVariant>, ScenarioError> {
         let r = &self.run;
         if r.variants.is_empty() {
@@ -908,7 +910,6 @@ impl Scenario {
                         let first = sensors[k].common().first;
                         // Only an outage that removes a reading at an epoch of the run
                         // (`t_j = j Δt`, the times the sensors are simulated at) matters.
-                        let epochs = (self.run.duration / dt).round() as usize;
                         let drops = |o: &OutageSpec| {
                             (0..=epochs)
                                 .map(|j| j as f64 * dt)
