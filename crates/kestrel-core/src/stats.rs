@@ -3,7 +3,8 @@
 //! `F(x; k) = P(k/2, x/2)`, the regularised lower incomplete gamma function, evaluated by its
 //! power series for `x < a + 1` and by Lentz's continued fraction otherwise (Press et al.,
 //! *Numerical Recipes*, 3rd ed., §6.2). `ln Γ` by the Lanczos approximation (g = 7, 9 terms,
-//! relative error below 1e-15). Quantiles by bisection-safeguarded Newton on the CDF.
+//! relative error below 1e-15). Quantiles by bisection on the CDF, memoised per thread: a
+//! Monte Carlo study asks for the same few quantiles once per run.
 
 use crate::error::CoreError;
 
@@ -104,6 +105,31 @@ pub fn chi_square_quantile(k: f64, p: f64) -> Result<f64, CoreError> {
             reason: "must lie in (0, 1)",
         });
     }
+    let key = (k.to_bits(), p.to_bits());
+    if let Some(x) = QUANTILES.with_borrow(|m| m.iter().find(|(q, _)| *q == key).map(|e| e.1)) {
+        return Ok(x);
+    }
+    let x = bisect_quantile(k, p);
+    QUANTILES.with_borrow_mut(|m| {
+        if m.len() < MEMO_CAPACITY {
+            m.push((key, x));
+        }
+    });
+    Ok(x)
+}
+
+/// At most this many `(k, p)` pairs are memoised per thread; later ones are computed each time.
+const MEMO_CAPACITY: usize = 32;
+
+std::thread_local! {
+    /// The quantiles computed so far on this thread, by the bits of `(k, p)`. The quantile is a
+    /// pure function of them, so a memoised value is the value computed again, to the bit.
+    static QUANTILES: std::cell::RefCell<Vec<((u64, u64), f64)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The bisection of [`chi_square_quantile`], for valid `k` and `p`.
+fn bisect_quantile(k: f64, p: f64) -> f64 {
     // Bracket [lo, hi] with F(lo) <= p <= F(hi), then bisect; 200 halvings of a bracket of
     // width below 1e4 k reach the f64 resolution.
     let (mut lo, mut hi) = (0.0, k.max(1.0));
@@ -122,7 +148,7 @@ pub fn chi_square_quantile(k: f64, p: f64) -> Result<f64, CoreError> {
             break;
         }
     }
-    Ok(0.5 * (lo + hi))
+    0.5 * (lo + hi)
 }
 
 #[cfg(test)]
@@ -144,5 +170,33 @@ mod tests {
         }
         assert!(chi_square_quantile(0.0, 0.5).is_err());
         assert!(chi_square_quantile(3.0, 1.0).is_err());
+    }
+
+    #[test]
+    fn memoised_quantiles_are_the_bisections_bits_past_the_memos_capacity() {
+        // Twice as many pairs as the memo holds, each asked for twice: the first ask fills the
+        // memo (or finds it full), the second reads it (or computes again). Both must be the
+        // bisection's value to the bit, and the memo must stop at its capacity.
+        let pairs: Vec<(f64, f64)> = (1..=2 * MEMO_CAPACITY)
+            .map(|i| {
+                (
+                    i as f64 * 0.75,
+                    0.01 + 0.97 * (i as f64 / (2 * MEMO_CAPACITY) as f64),
+                )
+            })
+            .collect();
+        for _ in 0..2 {
+            for &(k, p) in &pairs {
+                let got = chi_square_quantile(k, p).unwrap();
+                assert_eq!(
+                    got.to_bits(),
+                    bisect_quantile(k, p).to_bits(),
+                    "k = {k}, p = {p}"
+                );
+            }
+        }
+        assert_eq!(QUANTILES.with_borrow(Vec::len), MEMO_CAPACITY);
+        // A refused pair is never memoised.
+        assert!(chi_square_quantile(f64::NAN, 0.5).is_err());
     }
 }
