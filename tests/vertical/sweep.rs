@@ -76,7 +76,19 @@ fn bad_axes_keys_and_points_are_named() {
     assert!(key("sensor.sonar.noise_sigma=1").contains("baro, gps"));
     assert!(key("trajectory.7.h0=1").contains("no index 7"));
     assert!(key("rates.filter_hz.x=1").contains("rates.filter_hz is a value"));
-    assert!(key("nosuch.key=1").contains("no table nosuch"));
+    let e = key("nosuch.key=1");
+    assert!(
+        e.contains("no table nosuch") && e.contains("the tables here are") && e.contains("sensor"),
+        "{e}"
+    );
+    // A sensor's or a variant's name without its array: the key meant is named.
+    let e = key("baro.noise_sigma=1");
+    assert!(e.contains("did you mean sensor.baro.noise_sigma?"), "{e}");
+    let e = key("proposed-feedback.gate=0.99");
+    assert!(
+        e.contains("did you mean variant.proposed-feedback.gate?"),
+        "{e}"
+    );
     // A key that parses but is not a scenario key, and a value the scenario refuses: the point
     // and the field are named.
     let e = key("run.runz=3");

@@ -148,6 +148,9 @@ pub fn set_key(doc: &mut toml::Table, key: &str, v: toml::Value) -> Result<(), S
     let mut table = doc;
     for (i, part) in path.iter().enumerate() {
         let at = parts[..=i].join(".");
+        if !table.contains_key(*part) {
+            return Err(bad(missing(table, &parts[..i], part, &parts[i + 1..])));
+        }
         let entry = table
             .get_mut(*part)
             .ok_or_else(|| bad(format!("no table {at}")))?;
@@ -160,6 +163,43 @@ pub fn set_key(doc: &mut toml::Table, key: &str, v: toml::Value) -> Result<(), S
     }
     table.insert((*last).to_string(), v);
     Ok(())
+}
+
+/// The message for a key whose part `part` (after `before`, followed by `after`) names nothing
+/// in `table`: what the table has, and the key meant if `part` names an element of one of its
+/// arrays of tables (`baro.noise_sigma` for `sensor.baro.noise_sigma`).
+fn missing(table: &toml::Table, before: &[&str], part: &str, after: &[&str]) -> String {
+    let at = before
+        .iter()
+        .chain([&part])
+        .copied()
+        .collect::<Vec<_>>()
+        .join(".");
+    let meant = table.iter().find_map(|(array, v)| {
+        let items = v.as_array()?;
+        items
+            .iter()
+            .any(|t| t.get("name").and_then(|n| n.as_str()) == Some(part))
+            .then(|| {
+                let key: Vec<&str> = before
+                    .iter()
+                    .copied()
+                    .chain([array.as_str(), part])
+                    .chain(after.iter().copied())
+                    .collect();
+                key.join(".")
+            })
+    });
+    let here: Vec<&str> = table
+        .iter()
+        .filter(|(_, v)| v.is_table() || v.is_array())
+        .map(|(k, _)| k.as_str())
+        .collect();
+    match meant {
+        Some(key) => format!("no table {at}; did you mean {key}?"),
+        None if here.is_empty() => format!("no table {at}"),
+        None => format!("no table {at}; the tables here are {}", here.join(", ")),
+    }
 }
 
 /// Sets the rest of a key (`rest[0]` the element, then a path in it) in an array of tables.
