@@ -131,6 +131,23 @@ fn a_list_of_points_reads_values_with_commas_inside_brackets() {
     assert_eq!(pts.len(), 2);
     assert_eq!(pts[0][0].0, "loop.gains");
     assert_eq!(sweep::show(&pts[1][1].1), "ud");
+    assert_eq!(sweep::show(&pts[1][0].1), "[0.3, 0.03, 0.001]");
+    // A float is shown in its shortest form that reads back to its bits, not digit by digit.
+    for (text, shown) in [
+        ("1e308", "1e308"),
+        ("1e-300", "1e-300"),
+        ("2.5", "2.5"),
+        ("inf", "inf"),
+    ] {
+        let v = Axis::parse(&format!("a.b={text}"))
+            .unwrap()
+            .values
+            .remove(0);
+        assert_eq!(sweep::show(&v), shown);
+        if let toml::Value::Float(x) = v {
+            assert_eq!(shown.parse::<f64>().map(f64::to_bits), Ok(x.to_bits()));
+        }
+    }
     let points = sweep::points(&short(), pts).unwrap();
     assert_eq!(
         points[0].scenario.loop_.gains.map(|g| g.map(f64::to_bits)),

@@ -290,10 +290,18 @@ pub fn number(v: &toml::Value) -> Option<f64> {
     }
 }
 
-/// A value as a user typed it (a string without quotes).
+/// A value as a user typed it: a string without quotes, a float in its shortest form that
+/// reads back to the same bits (`1e308`, not 309 digits), an array element by element.
 pub fn show(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => s.clone(),
+        // Rust's `Debug` for `f64` is the shortest round-trip form, in scientific notation
+        // outside [1e-5, 1e16); TOML writes every digit. Non-finite values keep TOML's `inf`/`nan`.
+        toml::Value::Float(x) if x.is_finite() => format!("{x:?}"),
+        toml::Value::Array(items) => {
+            let items: Vec<String> = items.iter().map(show).collect();
+            format!("[{}]", items.join(", "))
+        }
         other => other.to_string(),
     }
 }
