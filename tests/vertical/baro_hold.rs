@@ -17,7 +17,7 @@ fn fly(traj: &Trajectory, hold: BaroHold, steps: usize) -> Vec<f64> {
         if k % 10 == 0 {
             lp.baro(truth.h[k]); // a perfect 10 Hz baro
         }
-        lp.step(truth.a[k] + gravity(truth.h[k]), dt);
+        lp.step(truth.f[k], dt);
         err.push(lp.channel.h - truth.h[k + 1]);
     }
     err

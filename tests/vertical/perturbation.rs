@@ -48,7 +48,7 @@ fn loop_errors(
             let t = k as f64 * DT;
             lp.baro(truth.h[k] * (1.0 + s) + b0 * (-t / tau).exp());
         }
-        lp.step(truth.a[k] + gravity(truth.h[k]), DT);
+        lp.step(truth.f[k], DT);
     }
     (out, heights)
 }
@@ -169,7 +169,7 @@ fn conventional_model_eq3_eq4_match_the_free_inertial_channel() {
                 "eq. 4 at step {k}"
             );
         }
-        ins.step(truth.a[k] + gravity(truth.h[k]), 0.0, 0.0, DT);
+        ins.step(truth.f[k], 0.0, 0.0, DT);
         x = phi * x;
     }
     assert!(

@@ -3,7 +3,9 @@
 //! A trajectory starts at height `h0` with vertical velocity `v0` and runs through its
 //! segments in order; after the last segment it flies level (zero acceleration, whatever
 //! velocity it has). Within an INS step of length `Δt` the acceleration is constant, so the
-//! truth is integrated exactly: `v_{k+1} = v_k + a_k Δt`, `h_{k+1} = h_k + v_k Δt + a_k Δt²/2`.
+//! truth is integrated exactly: `v_{k+1} = v_k + a_k Δt`, `h_{k+1} = h_k + v_k Δt + a_k Δt²/2`;
+//! the accelerometer's true specific force is `f_k = a_k + g(h_k)` (the paper's eq. 1 read
+//! backwards: the INS integrates `ḣ = v`, `v̇ = f - g(h)`).
 //! Segment durations must be whole numbers of INS steps.
 //!
 //! The presets are the paper's figures 5, 8 and 11 with the timing the paper leaves open
@@ -11,6 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::constants::gravity;
 use crate::error::InsError;
 
 /// A segment of constant vertical acceleration.
@@ -39,8 +42,8 @@ pub struct Trajectory {
     pub segments: Vec<Segment>,
 }
 
-/// The truth sampled on the INS grid: `h`, `v`, `a` at `t_k = k Δt`, `k = 0..=steps`
-/// (`a_k` holds over `[t_k, t_{k+1})`).
+/// The truth sampled on the INS grid: `h`, `v` at `t_k = k Δt`, `k = 0..=steps`, and `a`, `f`
+/// over each step (`a_k` and `f_k` hold over `[t_k, t_{k+1})`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TruthSamples {
     /// INS step, s.
@@ -51,6 +54,10 @@ pub struct TruthSamples {
     pub v: Vec<f64>,
     /// Vertical accelerations over each step, m/s².
     pub a: Vec<f64>,
+    /// The specific force an ideal vertical accelerometer reads over each step,
+    /// `f_k = a_k + g(h_k)` ([`gravity`]), m/s²: the same for every Monte Carlo run, so it is
+    /// sampled once with the truth.
+    pub f: Vec<f64>,
 }
 
 /// One manoeuvre of `accel` for `t_acc`, cruise for `t_cruise`, `-accel` for `t_acc`.
@@ -233,7 +240,11 @@ impl Trajectory {
         }
         h.push(hk);
         v.push(vk);
-        Ok(TruthSamples { dt, h, v, a })
+        let mut f = Vec::new();
+        f.try_reserve_exact(steps)
+            .map_err(|_| InsError::TooLarge { samples: steps })?;
+        f.extend(a.iter().zip(&h).map(|(ak, hk)| ak + gravity(*hk)));
+        Ok(TruthSamples { dt, h, v, a, f })
     }
 }
 

@@ -22,7 +22,6 @@ use kestrel_core::{DiscreteStep, MeasurementModel};
 use kestrel_filter::{AnyFilter, FilterError, KalmanFilter, UpdateMode, UpdateOutcome};
 use kestrel_ins::aiding::{self, Kinematics, Track};
 use kestrel_ins::channel::{DampingLoop, VerticalChannel};
-use kestrel_ins::constants::gravity;
 use kestrel_ins::proposed::AffineStep;
 use kestrel_ins::sensors::Accelerometer;
 use kestrel_ins::trajectory::{Trajectory, TruthSamples};
@@ -419,10 +418,11 @@ impl VerticalExperiment {
         let mut rng = seeds.rng(stream::ACCEL);
         let accel_bias = white(accel_m.bias_sigma, &mut rng);
         let s_acc = accel_m.sample_sigma(r.ins_dt());
-        let f = (0..self.truth.a.len())
-            .map(|i| {
-                self.truth.a[i] + gravity(self.truth.h[i]) + accel_bias + white(s_acc, &mut rng)
-            })
+        let f = self
+            .truth
+            .f
+            .iter()
+            .map(|f| f + accel_bias + white(s_acc, &mut rng))
             .collect();
         Ok(SensorData {
             f,

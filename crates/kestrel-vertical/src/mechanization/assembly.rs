@@ -467,7 +467,10 @@ impl BlockAt {
     pub fn fill(&self, row: &Row, h: &mut [f64]) {
         h[0] = row.core[0];
         h[1] = row.core[1];
-        h[self.offset..self.offset + self.len].copy_from_slice(&row.own[..self.len]);
+        // Entry by entry: at most two, which `copy_from_slice` made a call to `memcpy`.
+        for (k, c) in row.own.iter().take(self.len).enumerate() {
+            h[self.offset + k] = *c;
+        }
     }
 }
 
