@@ -8,7 +8,6 @@
 
 use kestrel::core::{Discretiser, VanLoan};
 use kestrel::ins::channel::{BaroHold, DampingLoop, VerticalChannel};
-use kestrel::ins::constants::gravity;
 use kestrel::ins::conventional::{BaroMeasurement, ConventionalModel};
 use kestrel::ins::gains::{LoopGains, LoopOrder};
 use kestrel::ins::proposed::{LoopErrorModel, ProposedModel};
