@@ -3,9 +3,10 @@
 //!
 //! Tolerance model: the first-order rounding-error propagation of
 //! `kestrel_testkit::conformance::RoundingBound` (each step adds `c N ε` times the size of
-//! the terms it forms and amplifies the error already present; its rustdoc has the formulas),
-//! which users' own suites get from the testkit. For agreement *between* forms the same bound
-//! applies to each, so their difference is within twice it.
+//! the terms it forms and amplifies the error already present, and the square-root
+//! information form's bound adds the information-domain term of its updates; its rustdoc has
+//! the formulas), which users' own suites get from the testkit. For agreement *between* forms
+//! each is within its own bound of the truth, so their difference is within the sum.
 use kestrel::core::linalg::min_eigenvalue;
 use kestrel::core::{DiscreteStep, LinearSensor};
 use kestrel::filter::{
@@ -29,11 +30,20 @@ fn sensor(h: &SMatrix<f64, 1, N>, r: f64) -> LinearSensor<f64, N, 1> {
 }
 
 /// Runs `ops` through `f`, checking symmetry/PSD after every step and `P⁺ <= P⁻` after every
-/// update, against the propagated rounding bound. Returns the final bound.
+/// update, against the propagated rounding bound of its form (the square-root information
+/// form's carries its information term, `RoundingBound::srif`). Returns the final bound.
 fn run_checked(f: &mut AnyFilter<f64, N>, ops: &[Op<N>]) -> Result<f64, TestCaseError> {
     let mut bound = RoundingBound::new(N, EPS, f.covariance().norm());
+    let own = |b: &RoundingBound, f: &AnyFilter<f64, N>| {
+        if f.form() == FormKind::Srif {
+            b.srif()
+        } else {
+            b.e
+        }
+    };
     for op in ops {
         let before = f.covariance();
+        let lambda = min_eigenvalue(&before);
         match op {
             Op::Predict(phi, qd) => {
                 f.predict(&DiscreteStep::new(*phi, *qd).unwrap()).unwrap();
@@ -43,6 +53,7 @@ fn run_checked(f: &mut AnyFilter<f64, N>, ops: &[Op<N>]) -> Result<f64, TestCase
                     prop_assert_eq!(p.map(f64::to_bits), p.transpose().map(f64::to_bits));
                 }
                 bound.predict(phi.norm(), qd.norm(), before.norm());
+                bound.information_predict(lambda, phi, qd, f.covariance().norm());
             }
             Op::Update(h, r, z) => {
                 let out = f.update(&sensor(h, *r), &(), &SVector::<f64, 1>::new(*z), None);
@@ -54,8 +65,9 @@ fn run_checked(f: &mut AnyFilter<f64, N>, ops: &[Op<N>]) -> Result<f64, TestCase
                     other => return Err(TestCaseError::fail(format!("update failed: {other:?}"))),
                 };
                 bound.update(gain.norm(), h.norm(), before.norm());
-                let e = bound.e;
                 let after = f.covariance();
+                bound.information_update(lambda, h, &Matrix1::new(*r), after.norm());
+                let e = own(&bound, f);
                 // P⁻ - P⁺ = K S K^T is PSD.
                 let dmin = min_eigenvalue(&(before - after));
                 prop_assert!(
@@ -65,7 +77,7 @@ fn run_checked(f: &mut AnyFilter<f64, N>, ops: &[Op<N>]) -> Result<f64, TestCase
                 );
             }
         }
-        let e = bound.e;
+        let e = own(&bound, f);
         let p = f.covariance();
         let asym = (p - p.transpose()).norm();
         prop_assert!(asym <= e, "{:?}: asymmetry {asym:e} > {e:e}", f.form());
@@ -76,7 +88,7 @@ fn run_checked(f: &mut AnyFilter<f64, N>, ops: &[Op<N>]) -> Result<f64, TestCase
             min_eigenvalue(&p)
         );
     }
-    Ok(bound.e)
+    Ok(own(&bound, f))
 }
 
 proptest! {

@@ -192,10 +192,14 @@ fn the_srif_needs_its_information_bound_when_process_noise_dwarfs_the_prior() {
     let mut bound = RoundingBound::new(3, f64::EPSILON, p0.norm());
     bound.predict(step.phi().norm(), step.qd().norm(), p0.norm());
     let covariance_only = 2.0 * bound.e;
-    let phi_inv = step.phi().try_inverse().unwrap().norm();
-    let r = (3.0 / p0.diagonal().min()).sqrt();
-    let g = step.qd().trace().sqrt();
-    bound.information(r * phi_inv * (1.0 + g), run(FormKind::SquareRoot).norm());
+    // The prior is diagonal: its smallest eigenvalue is its smallest variance.
+    let lambda = p0.diagonal().min();
+    bound.information_predict(
+        lambda,
+        step.phi(),
+        step.qd(),
+        run(FormKind::SquareRoot).norm(),
+    );
     assert!(
         distance > covariance_only,
         "{distance:e} <= {covariance_only:e}: the case no longer needs the information bound"

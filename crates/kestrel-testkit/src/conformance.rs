@@ -132,7 +132,8 @@ pub enum Mismatch {
 /// update (`R_meas = L L^T`). When a state's prior information is much larger than what is
 /// left of it after a step (process noise far above its prior variance), that term exceeds
 /// the covariance forms' by the ratio: [`RoundingBound::information`] carries it, amplified
-/// like `e`, and the form's bound is `e + info` ([`RoundingBound::srif`]).
+/// like `e` ([`RoundingBound::information_predict`] and [`RoundingBound::information_update`]
+/// bound the arrays' norms), and the form's bound is `e + info` ([`RoundingBound::srif`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoundingBound {
     unit: f64,
@@ -160,6 +161,37 @@ impl RoundingBound {
         self.info += 2.0 * self.unit * array * p_norm.powf(1.5);
     }
 
+    /// After a time update of the square-root information form with `Φ`, `Q_d`, from a `P`
+    /// whose smallest eigenvalue is `lambda_min`, giving a `P` of norm `p_norm`: the array
+    /// `[R Φ^{-1} G, R Φ^{-1}]` has norm at most `||R|| ||Φ^{-1}|| (1 + ||G||)`, with
+    /// `||R|| <= sqrt(N / λ_min)` and `||G|| = sqrt(tr Q_d)`. A singular `Φ` makes it infinite.
+    pub fn information_predict<const N: usize>(
+        &mut self,
+        lambda_min: f64,
+        phi: &SMatrix<f64, N, N>,
+        qd: &SMatrix<f64, N, N>,
+        p_norm: f64,
+    ) {
+        let phi_inv = phi.try_inverse().map_or(f64::INFINITY, |m| m.norm());
+        let g = qd.trace().max(0.0).sqrt();
+        self.information(info_norm(N, lambda_min) * phi_inv * (1.0 + g), p_norm);
+    }
+
+    /// After a measurement update of the square-root information form with `H`, `R_meas`, from
+    /// a `P` whose smallest eigenvalue is `lambda_min`, giving a `P` of norm `p_norm`: the array
+    /// `[R; L^{-1} H]` (`R_meas = L L^T`) has norm at most
+    /// `sqrt(||R||² + ||H||² / λ_min(R_meas))`.
+    pub fn information_update<const N: usize, const M: usize>(
+        &mut self,
+        lambda_min: f64,
+        h: &SMatrix<f64, M, N>,
+        r_meas: &SMatrix<f64, M, M>,
+        p_norm: f64,
+    ) {
+        let w = h.norm() / min_eigenvalue(r_meas).max(f64::MIN_POSITIVE).sqrt();
+        self.information(info_norm(N, lambda_min).hypot(w), p_norm);
+    }
+
     /// The bound of the square-root information form.
     pub fn srif(&self) -> f64 {
         self.e + self.info
@@ -178,6 +210,12 @@ impl RoundingBound {
         self.e = a * self.e + self.unit * a * p_norm;
         self.info *= a;
     }
+}
+
+/// `||R||_F = sqrt(tr P^{-1})` of the information square root of a `P` of size `n` whose
+/// smallest eigenvalue is `lambda_min`, at most `sqrt(n / λ_min)` (infinite for a singular `P`).
+fn info_norm(n: usize, lambda_min: f64) -> f64 {
+    (n as f64 / lambda_min.max(f64::MIN_POSITIVE)).sqrt()
 }
 
 /// Checks `model.h(op)` against central differences of `model.predict(·, op)` around `x`,
@@ -359,27 +397,23 @@ where
         .collect::<Result<_, _>>()?;
     let mut bound = RoundingBound::new(N, to_f64(eps::<T>()), norm(&p0));
     let mut report = FormsCheck::default();
-    // `||R||` of the information form from the square-root form's `P` (see `RoundingBound`).
-    let info_norm = |filters: &[(String, AnyFilter<T, N>)]| {
-        let p = reference_p(filters);
-        (N as f64 / min_eigenvalue(&p).max(f64::MIN_POSITIVE)).sqrt()
-    };
+    // The smallest eigenvalue of the square-root form's `P`, for the information form's `||R||`
+    // (see `RoundingBound`).
+    let lambda_min = |filters: &[(String, AnyFilter<T, N>)]| min_eigenvalue(&reference_p(filters));
     for (k, st) in steps.iter().enumerate() {
         let p_norm = norm(&filters[0].1.covariance());
         if st.dt > 0.0 {
             let d = discretiser
                 .discretise_model(model, op, c(st.dt))
                 .map_err(|e| Mismatch::Input(format!("step {k}: {e}")))?;
-            let r_norm = info_norm(&filters);
+            let lambda = lambda_min(&filters);
             verdict(k, &mut filters, |f| f.predict(&d.step))?;
             bound.predict(norm(d.step.phi()), norm(d.step.qd()), p_norm);
-            let phi = d.step.phi().map(to_f64);
-            let phi_inv = phi.try_inverse().map_or(f64::INFINITY, |m| m.norm());
-            let g = d.step.qd().map(to_f64).trace().max(0.0).sqrt();
-            bound.information(r_norm * phi_inv * (1.0 + g), reference_p(&filters).norm());
+            let (phi, qd) = (d.step.phi().map(to_f64), d.step.qd().map(to_f64));
+            bound.information_predict(lambda, &phi, &qd, reference_p(&filters).norm());
         }
         if let Some(z) = &st.z {
-            let r_norm = info_norm(&filters);
+            let lambda = lambda_min(&filters);
             let z: SVector<T, M> = z.map(c);
             let h_norm = to_f64(measurement.h(mop).norm());
             let before: Vec<AnyFilter<T, N>> = filters.iter().map(|(_, f)| f.clone()).collect();
@@ -430,8 +464,7 @@ where
             let k_max = gains.into_iter().fold(0.0f64, f64::max);
             bound.update(k_max, h_norm, p_norm);
             let r_meas = measurement.r(mop).map(to_f64);
-            let w = h_norm / min_eigenvalue(&r_meas).max(f64::MIN_POSITIVE).sqrt();
-            bound.information(r_norm.hypot(w), reference_p(&filters).norm());
+            bound.information_update(lambda, &h, &r_meas, reference_p(&filters).norm());
         }
         let reference = filters
             .iter()
