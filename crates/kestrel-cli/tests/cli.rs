@@ -511,7 +511,7 @@ fn shards_run_as_separate_processes_merge_to_the_single_machine_bytes() {
         ),
         (
             vec![&parts[0], &parts[1], &parts[2], &other_seed],
-            "different scenarios",
+            "different scenarios: `seed = 2004` against `seed = 7` in [run]",
         ),
         (
             vec![&parts[0], &parts[1], &parts[2], &other_count],

@@ -247,6 +247,34 @@ impl Partial {
     }
 }
 
+/// The first line in which two resolved scenarios differ, as both have it (a seed, a run
+/// count, a noise level), with the table it is in (and the table's name in an array of
+/// tables, `[[sensor]] name = "baro"`).
+fn first_difference(a: &str, b: &str) -> String {
+    let (mut table, mut la, mut lb) = (String::new(), a.lines(), b.lines());
+    loop {
+        match (la.next(), lb.next()) {
+            (Some(x), Some(y)) if x == y => {
+                let x = x.trim();
+                if x.starts_with('[') {
+                    table = format!(" in {x}");
+                } else if (x.starts_with("name ") || x.starts_with("name="))
+                    && table.starts_with(" in [[")
+                {
+                    table = format!("{table} {x}");
+                }
+            }
+            (None, None) => return "they differ only in line endings".into(),
+            (x, y) => {
+                let show = |l: Option<&str>| {
+                    l.map_or("(the end)".to_string(), |l| format!("`{}`", l.trim()))
+                };
+                return format!("{} against {}{table}", show(x), show(y));
+            }
+        }
+    }
+}
+
 /// Merges the partials of every shard of one study into its resolved scenario and results,
 /// the same to the bit as [`crate::reproduce::simulate`] on one machine.
 ///
@@ -275,8 +303,10 @@ pub fn merge(parts: &[Partial]) -> Result<(Resolved, Vec<TrajectoryResult>), Mer
         }
         if p.scenario != first.scenario {
             return Err(MergeError::Mismatch(format!(
-                "shards {} and {} ran different scenarios (scenario, seed or run count)",
-                first.shard, p.shard
+                "shards {} and {} ran different scenarios: {}",
+                first.shard,
+                p.shard,
+                first_difference(&first.scenario, &p.scenario)
             )));
         }
     }
@@ -359,4 +389,33 @@ pub fn merge(parts: &[Partial]) -> Result<(Resolved, Vec<TrajectoryResult>), Mer
         });
     }
     Ok((resolved, out))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_difference;
+
+    /// The refusal names the first differing line and where it is.
+    #[test]
+    fn the_first_difference_is_named_with_its_table() {
+        let a = "[run]\nruns = 10\nseed = 1\n\n[[sensor]]\nname = \"baro\"\nnoise_sigma = 3.0\n";
+        let seed = a.replace("seed = 1", "seed = 5");
+        assert_eq!(
+            first_difference(a, &seed),
+            "`seed = 1` against `seed = 5` in [run]"
+        );
+        let noise = a.replace("3.0", "1.0");
+        assert_eq!(
+            first_difference(a, &noise),
+            "`noise_sigma = 3.0` against `noise_sigma = 1.0` in [[sensor]] name = \"baro\""
+        );
+        assert_eq!(
+            first_difference(a, a.trim_end()),
+            "they differ only in line endings"
+        );
+        assert_eq!(
+            first_difference("[run]\nruns = 10\n", "[run]\nruns = 10\nseed = 2\n"),
+            "(the end) against `seed = 2` in [run]"
+        );
+    }
 }
