@@ -415,7 +415,6 @@ where
         if let Some(z) = &st.z {
             let lambda = lambda_min(&filters);
             let z: SVector<T, M> = z.map(c);
-            let h_norm = to_f64(measurement.h(mop).norm());
             let before: Vec<AnyFilter<T, N>> = filters.iter().map(|(_, f)| f.clone()).collect();
             let h = measurement.h(mop).map(to_f64);
             let results: Vec<(String, Result<Scalar1, FilterError>)> = filters
@@ -462,7 +461,7 @@ where
                 }
             };
             let k_max = gains.into_iter().fold(0.0f64, f64::max);
-            bound.update(k_max, h_norm, p_norm);
+            bound.update(k_max, h.norm(), p_norm);
             let r_meas = measurement.r(mop).map(to_f64);
             bound.information_update(lambda, &h, &r_meas, reference_p(&filters).norm());
         }
