@@ -246,3 +246,41 @@ fn the_table_gives_paired_differences_from_the_first_point() {
         assert_eq!(r.difference, Some((0.0, (0.0, 0.0))), "{r:?}");
     }
 }
+
+/// A table entry shows what it holds: an exact zero as `0`, a rounding-size difference with
+/// its two significant digits instead of `+0.000` or `-0.000`, anything larger to three
+/// decimals.
+#[test]
+fn table_entries_show_rounding_size_differences() {
+    let e = sweep::entry;
+    assert_eq!(e(0.0, true), "0");
+    assert_eq!(e(-0.0, false), "0");
+    assert_eq!(e(3.14159e-13, true), "+3.1e-13");
+    assert_eq!(e(-2.0e-15, true), "-2.0e-15");
+    assert_eq!(e(4.9e-4, false), "4.9e-4");
+    assert_eq!(e(5e-4, false), "0.001");
+    assert_eq!(e(12.5084, false), "12.508");
+    assert_eq!(e(-0.0123, true), "-0.012");
+    assert_eq!(e(f64::NAN, false), "NaN");
+    // Two numerical forms of the same filters on the same random numbers: their
+    // differences are rounding, and the table must not show them as zeros to three decimals.
+    let (points, results) = sweep_of("run.form=joseph,ud");
+    let rows = sweep::rows(&points, &results);
+    let md = sweep::markdown(&["run.form".into()], &rows, "kestrel sweep");
+    let table: Vec<&str> = md.lines().filter(|l| l.starts_with("| ")).collect();
+    assert!(table.len() > 2, "{md}");
+    assert!(table.iter().all(|l| !l.contains("0.000")), "{md}");
+    let second = rows
+        .iter()
+        .filter(|r| r.point == 1 && r.variant != "baro-loop");
+    assert!(
+        second
+            .clone()
+            .any(|r| r.difference.is_some_and(|(d, _)| d != 0.0)),
+        "the forms differ by rounding somewhere"
+    );
+    assert!(second.clone().all(|r| {
+        r.difference
+            .is_some_and(|(d, _)| d.abs() < 1e-9 * r.rms.max(1.0))
+    }));
+}

@@ -161,7 +161,7 @@ struct Series {
 
 /// Per trajectory, channel, window and combination of the values of the keys after the
 /// first: the window RMS against the first key (on a log axis if its values are positive and
-/// span a decade or more; the point index if they are not all numbers), one line with 95%
+/// span a decade or more; the values named at their ticks if they are not all numbers), one line with 95%
 /// error bars per variant; and beside it the paired differences from point 0 with their
 /// intervals (`…-difference`).
 fn figures(
@@ -185,14 +185,25 @@ fn figures(
             .fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(*x), b.max(*x)));
         lo > 0.0 && hi >= 10.0 * lo
     });
-    let x_desc = match &numeric {
-        Some(_) => keys[0].clone(),
-        None => format!("point ({} as listed)", keys[0]),
-    };
+    // A key that is not a number is a categorical axis: its distinct values, in the order
+    // of first appearance, at 0, 1, 2, … and named at their ticks.
+    let mut names: Vec<String> = Vec::new();
+    if numeric.is_none() {
+        for p in points {
+            let v = sweep::show(&p.values[0].1);
+            if !names.contains(&v) {
+                names.push(v);
+            }
+        }
+    }
     let x_of = |i: usize| match &numeric {
         Some(v) => v[i],
-        None => i as f64,
+        None => {
+            let v = sweep::show(&points[i].values[0].1);
+            names.iter().position(|n| *n == v).unwrap_or(0) as f64
+        }
     };
+    let x_desc = keys[0].clone();
     let (axes, difference_axes) = if log_x {
         (
             kestrel_sim::plot::Axes::LogLog,
@@ -279,6 +290,7 @@ fn figures(
             &format!("RMS [{unit}], 95% intervals"),
             &refs,
             axes,
+            &names,
         )?;
         if differences.is_empty() {
             continue;
@@ -297,6 +309,7 @@ fn figures(
             ),
             &estimates(&differences),
             difference_axes,
+            &names,
         )?;
     }
     Ok(())

@@ -125,6 +125,20 @@ fn darker(c: RGBColor) -> RGBColor {
 
 /// A tick label: the fewest decimals that represent the tick (to `1e-9` relative), so integers
 /// have no decimal point and no label carries a trailing zero (`2`, `0.2`, `0.05`, `999.96`).
+/// An x tick's label: the name of abscissa `v` on a categorical axis (none between
+/// them), else [`tick_label`].
+fn x_label(v: f64, names: &[String]) -> String {
+    if names.is_empty() {
+        return tick_label(v);
+    }
+    let i = v.round();
+    if (v - i).abs() <= 1e-9 && i >= 0.0 && i < names.len() as f64 {
+        names[i as usize].clone()
+    } else {
+        String::new()
+    }
+}
+
 fn tick_label(v: f64) -> String {
     if !v.is_finite() {
         return String::new();
@@ -202,6 +216,7 @@ fn draw<DB: DrawingBackend>(
     (log_x, log): (bool, bool),
     context: Option<&Context>,
     band: Option<&Band>,
+    x_names: &[String],
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     // The whole figure, in backend pixels (the y tick labels are placed on it).
@@ -302,8 +317,8 @@ fn draw<DB: DrawingBackend>(
     // The y ticks are this module's own (1-2-5 on a log axis): plotters' mesh draws the x
     // grid and labels and the axes; the y grid lines and labels are drawn here.
     // An axis of a few integer abscissae (an index) gets one tick per integer.
-    let index_axis =
-        xmax - xmin <= 12.0 && lines.iter().all(|l| l.xs.iter().all(|x| x.fract() == 0.0));
+    let index_axis = (!x_names.is_empty() || xmax - xmin <= 12.0)
+        && lines.iter().all(|l| l.xs.iter().all(|x| x.fract() == 0.0));
     let mut mesh = chart.configure_mesh();
     if log_x {
         // The x grid and labels of a log axis are drawn below, like the y ones.
@@ -313,7 +328,7 @@ fn draw<DB: DrawingBackend>(
     }
     mesh.x_desc(x_desc)
         .y_desc(y_desc)
-        .x_label_formatter(&|v| tick_label(*v))
+        .x_label_formatter(&|v| x_label(*v, x_names))
         .disable_y_mesh()
         .y_labels(0)
         .label_style(("sans-serif", 14))
@@ -551,13 +566,14 @@ fn both(
     axes: Axes,
     context: Option<&Context>,
     band: Option<&Band>,
+    x_names: &[String],
 ) -> Result<(), OutputError> {
     let logs = (
         matches!(axes, Axes::LogX | Axes::LogLog),
         matches!(axes, Axes::LogY | Axes::LogLog),
     );
     png_and_svg!(dir, stem, (WIDTH, HEIGHT), |root| draw(
-        root, title, x_desc, y_desc, lines, logs, context, band
+        root, title, x_desc, y_desc, lines, logs, context, band, x_names
     ))
 }
 
@@ -660,7 +676,18 @@ pub fn curves(
             bars: None,
         })
         .collect();
-    both(dir, stem, title, x_desc, y_desc, &lines, axes, None, None)
+    both(
+        dir,
+        stem,
+        title,
+        x_desc,
+        y_desc,
+        &lines,
+        axes,
+        None,
+        None,
+        &[],
+    )
 }
 
 /// Estimates with intervals: `y` at `x`, each with its interval `[lo, hi]`.
@@ -685,9 +712,14 @@ pub struct Estimates<'a> {
 /// `(i - (n - 1)/2) · 1.2%` of the axis span, so estimates that coincide — variants a swept
 /// key does not separate — stay visible instead of hiding one another.
 ///
+/// `x_names`: the names of the abscissae `0, 1, 2, …` for a categorical axis (the values of
+/// a swept key that is not a number), written at their ticks instead of the numbers; empty
+/// for a numeric axis.
+///
 /// # Errors
 ///
 /// As [`trajectory`].
+#[allow(clippy::too_many_arguments)]
 pub fn intervals(
     dir: &Path,
     stem: &str,
@@ -696,6 +728,7 @@ pub fn intervals(
     y_desc: &str,
     series: &[Estimates],
     axes: Axes,
+    x_names: &[String],
 ) -> Result<(), OutputError> {
     let xs: Vec<Vec<f64>> = series.iter().map(|e| abscissae(e.x, axes)).collect();
     let lines: Vec<Line> = series
@@ -711,7 +744,9 @@ pub fn intervals(
             bars: Some((e.lo, e.hi)),
         })
         .collect();
-    both(dir, stem, title, x_desc, y_desc, &lines, axes, None, None)
+    both(
+        dir, stem, title, x_desc, y_desc, &lines, axes, None, None, x_names,
+    )
 }
 
 /// Values that hold over windows, `(label, window starts, values)`: each value drawn as a
@@ -750,6 +785,7 @@ pub fn windows(
         Axes::Linear,
         None,
         None,
+        &[],
     )
 }
 
@@ -811,6 +847,7 @@ pub fn rms(
         Axes::LogY,
         context.as_ref(),
         None,
+        &[],
     )
 }
 
@@ -869,6 +906,7 @@ pub fn anees(
         Axes::LogY,
         None,
         Some(&band),
+        &[],
     )?;
     Ok(true)
 }
@@ -926,6 +964,7 @@ pub fn anis(
         Axes::Linear,
         None,
         Some(&band),
+        &[],
     )?;
     Ok(true)
 }
@@ -994,6 +1033,7 @@ pub fn spectrum(
         Axes::LogY,
         None,
         None,
+        &[],
     )
 }
 
@@ -1125,6 +1165,19 @@ mod tests {
         ] {
             assert_eq!(tick_label(v), want, "{v}");
         }
+    }
+
+    /// A categorical axis names its abscissae 0, 1, 2, … at their ticks and nothing between
+    /// or beyond them; a numeric axis keeps its numbers.
+    #[test]
+    fn categorical_ticks_carry_the_names() {
+        let names = ["joseph".to_string(), "ud".to_string(), "srif".to_string()];
+        assert_eq!(x_label(0.0, &names), "joseph");
+        assert_eq!(x_label(2.0 + 1e-12, &names), "srif");
+        for v in [0.5, -1.0, 3.0, f64::NAN] {
+            assert_eq!(x_label(v, &names), "", "{v}");
+        }
+        assert_eq!(x_label(0.5, &[]), "0.5");
     }
 
     #[test]

@@ -523,9 +523,31 @@ pub fn rows(points: &[Point], results: &[Vec<TrajectoryResult>]) -> Vec<Row> {
     out
 }
 
+/// A table entry: `0` for exactly zero, three decimals where they show the value, and two
+/// significant digits in scientific notation below that (`+3.1e-13`), so that a difference
+/// of rounding size (two numerical forms of one filter) is not shown as `+0.000` or `-0.000`,
+/// and an exact zero (a filter the swept key does not touch) is told apart from it. `sign`:
+/// whether to show a `+` on positive values.
+pub fn entry(x: f64, sign: bool) -> String {
+    // |x| >= 0.0005 rounds to a non-zero third decimal (NaN and infinities print as such).
+    let decimals = x.abs() >= 5e-4 || x.is_nan();
+    if x == 0.0 {
+        "0".into()
+    } else if decimals && sign {
+        format!("{x:+.3}")
+    } else if decimals {
+        format!("{x:.3}")
+    } else if sign {
+        format!("{x:+.1e}")
+    } else {
+        format!("{x:.1e}")
+    }
+}
+
 /// The combined table as Markdown: per trajectory, channel and window, a row per point and a
 /// column per variant, `RMS [lo, hi]` (the 95% bootstrap interval), and after the first point
-/// `Δ d [lo, hi]`, the paired difference from the first point with its interval.
+/// `Δ d [lo, hi]`, the paired difference from the first point with its interval (each
+/// number as [`entry`] shows it).
 pub fn markdown(keys: &[String], rows: &[Row], command: &str) -> String {
     let mut s = format!(
         "# Sweep\n\nMade by `{command}`. Window RMS error per point, with its 95% bootstrap \
@@ -533,7 +555,8 @@ pub fn markdown(keys: &[String], rows: &[Row], command: &str) -> String {
          numbers), so the differences between points are paired: `Δ` is a point's RMS minus \
          the first point's, with the 95% interval of that difference from resampling the same \
          runs for both (narrower than the two RMS intervals suggest when the points move \
-         together).\n"
+         together). `0` is exactly zero; a number below 0.0005 in magnitude is shown with two \
+         significant digits (`+3.1e-13`: two forms of one filter differ by rounding).\n"
     );
     let mut groups: Vec<(&str, &str, (f64, f64))> = Vec::new();
     for r in rows {
@@ -569,9 +592,20 @@ pub fn markdown(keys: &[String], rows: &[Row], command: &str) -> String {
                 point = r.point;
                 s += &format!("| {}", r.values.join(" | "));
             }
-            s += &format!(" | {:.3} [{:.3}, {:.3}]", r.rms, r.interval.0, r.interval.1);
+            let (rms, (lo, hi)) = (r.rms, r.interval);
+            s += &format!(
+                " | {} [{}, {}]",
+                entry(rms, false),
+                entry(lo, false),
+                entry(hi, false)
+            );
             if let Some((d, (lo, hi))) = r.difference {
-                s += &format!("; Δ {d:+.3} [{lo:+.3}, {hi:+.3}]");
+                s += &format!(
+                    "; Δ {} [{}, {}]",
+                    entry(d, true),
+                    entry(lo, true),
+                    entry(hi, true)
+                );
             }
         }
         s += " |\n";
