@@ -145,3 +145,160 @@ fn information_given_directly_is_kept() {
         assert!(close(*g, *w, 16.0), "{got} against {p}");
     }
 }
+
+/// A measurement whose whitened row is far larger than the information it meets, `w = h / σ =
+/// (1e200, 1e10)` against `R = I`: the reflection's `β` must not be formed from the unscaled
+/// norm (`1 / (ν (ν + |x0|))` is zero at `ν = 1e200`, and the reflection would then silently
+/// not be applied, keeping `P_22 = 1e-20` where the answer is 1). Closed form: `Y = I + w w^T`,
+/// so `P = I - w w^T / (1 + w^T w)`, whose `P_22 = 1 - 1e20 / (1 + 1e20 + 1e400) = 1` and
+/// `P_12 = -1e210 / (1 + 1e20 + 1e400) = -1e-190` to far below rounding. No covariance form can
+/// take this update (`h^T P h = 1e380` overflows); the information form can.
+///
+/// Tolerance: two reflections and the two triangular solves of `P = R^{-1} R^{-T}`, each
+/// entry rounded at most `4 (N + 1)` times by `ε/2`: `16 ε` relative; and the second column's
+/// `w_2 = 1e10` leaves the rounding of its reflection, up to `4 ε w_2`, below the diagonal,
+/// where it adds its square to `R_22² = 1` (`(4 ε 1e10)²`, about `8e-11`).
+#[test]
+fn a_whitened_row_far_above_the_information_is_reflected() {
+    let mut kf = SrifFilter::new(Vector2::zeros(), Matrix2::identity()).unwrap();
+    let row = LinearSensor {
+        h: Matrix1x2::new(1e190, 1.0),
+        r: Matrix1::new(1e-20),
+    };
+    kf.update(&row, &(), &Vector1::new(0.0), None).unwrap();
+    let k = 16.0 + (4.0 * f64::EPSILON * 1e10).powi(2) / f64::EPSILON;
+    let p = kf.covariance();
+    assert!(close(p[(1, 1)], 1.0, k), "{p:e}");
+    assert!(close(p[(0, 1)], -1e-190, k), "{p:e}");
+    let r = kf.factors().r();
+    // R^T R = Y: its (1, 2) entry is w_1 w_2 = 1e210, so R_12 = w_2 = 1e10, and R_22 = 1.
+    assert!(close(r[(0, 1)], 1e10, 16.0), "{r:e}");
+    assert!(close(r[(1, 1)], 1.0, k), "{r:e}");
+}
+
+/// The paper's conventional filter (height, vertical speed, baro bias and scale factor) with
+/// a height prior of `σ = 1 … 1e-150` (information up to `1e150` on the height), through a
+/// baro and a GPS update per epoch and three time updates, against the square-root form in
+/// double-double. One step of process noise leaves the height a variance near `1e-2`
+/// whatever its prior, so the time update forms what is left of `R Φ^{-1}` by cancellation:
+/// at `σ = 1e-30` it kept nothing but rounding (a height variance of 16 where the answer is
+/// 0.01, reported `ok`), and from `σ = 1e-100` a reflection formed from the unscaled norm
+/// divided by an underflowed square (`R is not finite`). Now every step either stays within
+/// its bound or is refused as [`FilterError::InformationCancelled`]; the prior information
+/// the covariance forms handle easily (`σ >= 1e-8` here) is taken, and a step that keeps
+/// under one digit by its own bound is reported `failing`.
+///
+/// Tolerance of a taken result: each step is backward stable column by column with
+/// `γ = 4 (N + 1) ε` of each column's norm (Higham, *Accuracy and Stability*, Thm 19.4), and
+/// a time update adds the cancellation it reports, `γ ||(R Φ^{-1})_{:,k}|| / ||R⁻_{:,k}||`,
+/// relative to column k of what it keeps; the variances `P = R^{-1} R^{-T}` then move by at
+/// most twice the sum over the steps times `cond(R) = || |R^{-1}| |R| ||_∞` (Skeel's condition
+/// number, which the information's range does not change), computed from the final `R`.
+#[test]
+fn information_far_above_what_a_time_update_leaves_is_refused_not_cancelled() {
+    use kestrel::core::Dd;
+    use kestrel::filter::{SqrtFilter, Verdict};
+    use nalgebra::{Matrix4, SMatrix, Vector4};
+    let dt = 0.1;
+    let mut phi = Matrix4::identity();
+    phi[(0, 1)] = dt;
+    phi[(1, 0)] = 3.08e-6 * dt;
+    phi[(2, 2)] = (-dt / 100.0f64).exp();
+    let qa = 2.5e-5;
+    let mut qd = Matrix4::zeros();
+    qd[(0, 0)] = qa * dt * dt * dt / 3.0;
+    qd[(0, 1)] = qa * dt * dt / 2.0;
+    qd[(1, 0)] = qd[(0, 1)];
+    qd[(1, 1)] = qa * dt;
+    qd[(2, 2)] = 1e-4 * dt;
+    let baro = SMatrix::<f64, 1, 4>::new(1.0, 0.0, 1.0, 1000.0);
+    let gps = SMatrix::<f64, 1, 4>::new(1.0, 0.0, 0.0, 0.0);
+    let step = DiscreteStep::new(phi, qd).unwrap();
+    let step_dd = DiscreteStep::new(phi.map(Dd::from), qd.map(Dd::from)).unwrap();
+    let gamma = 4.0 * 5.0 * f64::EPSILON;
+    for sigma in [1.0, 1e-4, 1e-8, 1e-12, 1e-15, 1e-30, 1e-100, 1e-150] {
+        let p0 = Matrix4::from_diagonal(&Vector4::new(sigma * sigma, 1.0, 100.0, 1e-4));
+        let mut kf = SrifFilter::new(Vector4::zeros(), p0).unwrap();
+        let mut reference = SqrtFilter::new(Vector4::zeros(), p0.map(Dd::from)).unwrap();
+        let mut refused = None;
+        // Σ over the steps of the relative column perturbation each one allows.
+        let mut perturbation = 0.0;
+        'epochs: for epoch in 0..4 {
+            if epoch > 0 {
+                reference.predict(&step_dd).unwrap();
+                let before = format!("{kf:?}");
+                match kf.predict(&step) {
+                    Ok(()) => perturbation += gamma + kf.factors().cancellation(),
+                    Err(e) => {
+                        assert!(
+                            matches!(e, FilterError::InformationCancelled { .. }),
+                            "σ = {sigma:e}, epoch {epoch}: {e}"
+                        );
+                        assert_eq!(before, format!("{kf:?}"), "a refusal changes nothing");
+                        refused = Some(epoch);
+                        break 'epochs;
+                    }
+                }
+            }
+            for (h, r) in [(baro, 9.0), (gps, 225.0)] {
+                let z = 1.0;
+                let row = LinearSensor {
+                    h,
+                    r: Matrix1::new(r),
+                };
+                kf.update(&row, &(), &Vector1::new(z), None)
+                    .unwrap_or_else(|e| panic!("σ = {sigma:e}, epoch {epoch}: {e}"));
+                perturbation += gamma;
+                let row = LinearSensor {
+                    h: h.map(Dd::from),
+                    r: Matrix1::new(Dd::from(r)),
+                };
+                reference
+                    .update(&row, &(), &Vector1::new(Dd::from(z)), None)
+                    .unwrap();
+            }
+        }
+        if sigma >= 1e-8 {
+            assert_eq!(refused, None, "σ = {sigma:e}: refused a prior it can take");
+        }
+        if sigma <= 1e-30 {
+            assert_eq!(
+                refused,
+                Some(1),
+                "σ = {sigma:e}: its first time update cancels"
+            );
+        }
+        if refused.is_some() {
+            continue;
+        }
+        let r = kf.factors().r();
+        let inv = r
+            .solve_upper_triangular(&Matrix4::identity())
+            .expect("determined");
+        let cond = (inv.abs() * r.abs())
+            .row_iter()
+            .map(|row| row.sum())
+            .fold(0.0, f64::max);
+        let bound = 2.0 * cond * perturbation;
+        let (p, want) = (kf.covariance(), reference.covariance());
+        let mut worst = 0.0f64;
+        for i in 0..4 {
+            let w = kestrel::core::scalar::to_f64(want[(i, i)]);
+            let e = (p[(i, i)] - w).abs() / w;
+            assert!(
+                e <= bound,
+                "σ = {sigma:e}: P_{i}{i} = {:e} against {w:e}: {e:e} above {bound:e}",
+                p[(i, i)]
+            );
+            worst = worst.max(e);
+        }
+        // A result whose own bound keeps under one digit says so.
+        if kf.factors().cancellation() >= 0.1 {
+            assert_eq!(kf.health().verdict, Verdict::Failing, "σ = {sigma:e}");
+        }
+        assert!(
+            worst <= 1e-3 || kf.health().verdict != Verdict::Ok,
+            "σ = {sigma:e}: {worst:e} wrong and reported ok"
+        );
+    }
+}

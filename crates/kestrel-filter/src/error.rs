@@ -99,6 +99,24 @@ pub enum FilterError {
         "the update lost a state's information to rounding (a diagonal of R below the rounding of its column)"
     )]
     InformationLost,
+    /// A square-root information time update in which the process noise cancelled the prior
+    /// information below its own rounding: column `column` of `R Φ^{-1}` (largest entry
+    /// `transported`) kept `left` (its largest entry after the process noise's reflections),
+    /// and the bound on its rounding, `4 (N + 1) sqrt(N) ε transported`, is at least that: no
+    /// significant digit is left. A prior far
+    /// more certain than one step of process noise leaves it (information `1e30` against
+    /// a predicted variance near 1); the covariance forms compute it without cancellation.
+    #[error(
+        "the time update cancelled the prior information below its rounding (column {column} of R Φ^-1: {transported:e} transported, {left:e} left): no significant digit left"
+    )]
+    InformationCancelled {
+        /// The column of `R Φ^{-1}`.
+        column: usize,
+        /// Its norm.
+        transported: f64,
+        /// Its norm after the process noise's reflections.
+        left: f64,
+    },
     /// A scalar update asked of a square-root information form with data pending (a state not
     /// yet determined): its correction depends on a residual the scalar interface does not
     /// carry; the driver's update uses the form's information update instead.

@@ -28,7 +28,10 @@
 //! The first `N` reflections each act on one row of the top block and on the bottom block; as
 //! the top block starts as `[I 0 0]`, reflection `j` is `I - β b b^T` on the bottom rows with
 //! `b` the bottom of column `j`, `σ² = 1 + ||b||²`, `β = 1 / (σ (σ + 1))`. A final Householder
-//! QR ([`triangularise`]) makes the bottom block upper triangular. The time update needs
+//! QR ([`triangularise`]) makes the bottom block upper triangular. Every reflection, here and
+//! in the measurement update, is formed from its vector scaled by its largest entry
+//! ([`Reflector`]), so that information from `1e-154` to `1e154` and beyond neither
+//! overflows nor underflows in `σ²` or `β`. The time update needs
 //! `Φ^{-1}`: a transition singular to working precision is refused
 //! ([`FilterError::SingularTransition`]).
 //!
@@ -56,6 +59,9 @@ use crate::traits::{FormKind, UpdateMode};
 pub struct SrifForm<T: Scalar, const N: usize> {
     r: SMatrix<T, N, N>,
     z: SVector<T, N>,
+    /// The last time update's cancellation of the prior information
+    /// ([`SrifForm::cancellation`], [`FilterError::InformationCancelled`]).
+    cancellation: T,
 }
 
 /// A Kalman filter in square-root information form.
@@ -72,13 +78,23 @@ impl<T: Scalar, const N: usize> SrifForm<T, N> {
         &self.z
     }
 
+    /// The last time update's cancellation of the prior information: the largest
+    /// `4 (N + 1) sqrt(N) ε |(R Φ^{-1})_{:,k}|_∞ / |R⁻_{:,k}|_∞`, a bound on the relative
+    /// rounding error of what it kept of a column (0 before any time update). At 1 the time update is refused
+    /// ([`FilterError::InformationCancelled`]); above 0.1 the health verdict is failing.
+    pub fn cancellation(&self) -> T {
+        self.cancellation
+    }
+
     /// Whether the information determines every state: each diagonal `|R_jj|` above the
     /// rounding its column can leave there, `N ε ||R_{:,j}||` (the reflections that form `R_jj`
     /// mix entries of at most the column's norm; a diagonal below that may be rounding of a
-    /// direction with no information). A diagonal `R` is determined whatever its range.
+    /// direction with no information). A diagonal `R` is determined whatever its range, and
+    /// the column's norm is formed scaled by its largest entry `m`, `m ||R_{:,j} / m||`, so
+    /// that information beyond `1e154` (whose square overflows) is compared like any other.
     pub fn determined(&self) -> bool {
         let tol = c::<T>(N as f64) * eps::<T>();
-        (0..N).all(|j| Float::abs(self.r[(j, j)]) > tol * self.r.column(j).norm())
+        (0..N).all(|j| Float::abs(self.r[(j, j)]) > tol * scaled_norm(self.r.column(j).iter()))
     }
 
     /// `R^{-1} b` by back substitution (`R` determined).
@@ -197,6 +213,7 @@ impl<T: Scalar, const N: usize> Filter<T, N, SrifForm<T, N>> {
         let form = SrifForm {
             r,
             z: SVector::zeros(),
+            cancellation: T::zero(),
         };
         form.check()?;
         Ok(Self::from_factors(x, form, UpdateMode::Sequential))
@@ -254,56 +271,111 @@ fn solve_transposed<T: Scalar, const N: usize>(
     Some((x, y))
 }
 
+/// `||x||₂` formed as `m ||x / m||₂` with `m = |x|_∞`, so that it neither overflows nor
+/// underflows where the norm itself does not.
+fn scaled_norm<'a, T: Scalar>(x: impl Iterator<Item = &'a T> + Clone) -> T {
+    let m = x
+        .clone()
+        .fold(T::zero(), |m, v| Float::max(m, Float::abs(*v)));
+    if m == T::zero() || !m.is_finite() {
+        return m;
+    }
+    let inv = T::one() / m;
+    m * Float::sqrt(x.fold(T::zero(), |s, v| s + (*v * inv) * (*v * inv)))
+}
+
+/// A Householder reflection `H = I - β v v^T` with `H (x0, w) = (α, 0, …, 0)` (Golub & Van
+/// Loan §5.1.3), held for the vector scaled by `s = m = max(|x0|, |w|_∞)`:
+/// `v = (x0 - α, w) / s` and `β = 2 / (v^T v) = 1 / (ν (ν + |x0| / s))` with
+/// `ν = ||(x0, w)|| / s`, in `[1, sqrt(n)]`.
+/// Neither the squares nor `β` can over- or underflow, whatever the size of the vector: `β`
+/// formed from the unscaled norm, `1 / (||x|| (||x|| + |x0|))`, is infinite for a vector
+/// below about `1e-154` (a column that rounding left nearly reduced) and zero above about
+/// `1e154`, and the reflection is then NaN or silently not applied. `α = -sign(x0) ν s`, so
+/// `x0 - α` does not cancel (LAPACK's `dlarfg` makes the same choices).
+struct Reflector<T> {
+    /// `(x0 - α) / s`.
+    v0: T,
+    /// `2 / (v^T v)` of the scaled `v`.
+    beta: T,
+    /// The reflected vector's first entry.
+    alpha: T,
+}
+
+impl<T: Scalar> Reflector<T> {
+    /// The reflection of `(x0, w)`, with `w` scaled in place to the rest of `v`, `w / s`;
+    /// `None` (nothing done) if `w` is zero, so that there is nothing to annihilate, or if
+    /// the vector is not finite (the caller's finiteness check reports it).
+    fn new(x0: T, w: &mut [T]) -> Option<Self> {
+        let m = w
+            .iter()
+            .fold(Float::abs(x0), |m, v| Float::max(m, Float::abs(*v)));
+        if w.iter().all(|v| *v == T::zero()) || !m.is_finite() {
+            return None;
+        }
+        // Scaled by `s = m` (the reflector is formed from the scaled vector and its own norm,
+        // so the roundings of the scaling move only its direction, within `γ`); by `1 / m`
+        // unless that overflows (an `m` below the normal range).
+        let s = m;
+        let inv = T::one() / s;
+        let scale = |v: T| if inv.is_finite() { v * inv } else { v / s };
+        let x0 = scale(x0);
+        let mut sum = x0 * x0;
+        for v in w.iter_mut() {
+            *v = scale(*v);
+            sum += *v * *v;
+        }
+        let nu = Float::sqrt(sum);
+        let alpha = if x0 >= T::zero() { -nu } else { nu };
+        Some(Self {
+            v0: x0 - alpha,
+            beta: T::one() / (nu * (nu + Float::abs(x0))),
+            alpha: alpha * s,
+        })
+    }
+
+    /// Reflects the vector `(top, rest)`: `f = β (v0 top + u·rest)`, `top -= f v0`,
+    /// `rest -= f u`, with `u` the scaled `w` of [`Reflector::new`].
+    #[inline]
+    fn apply(&self, u: &[T], top: &mut T, rest: &mut [T]) {
+        let mut dot = self.v0 * *top;
+        for (ui, ri) in u.iter().zip(rest.iter()) {
+            dot += *ui * *ri;
+        }
+        let f = self.beta * dot;
+        *top -= f * self.v0;
+        for (ui, ri) in u.iter().zip(rest.iter_mut()) {
+            *ri -= f * *ui;
+        }
+    }
+}
+
 /// Householder QR from the left of `[A z]`: returns `(R, Q^T z)` with `R = Q^T A` upper
-/// triangular with non-negative diagonal. Each column is scaled by its largest entry before
-/// its norm is taken (no overflow or underflow in the squares); a column with nothing below
-/// the diagonal but its own entry is left alone. Golub & Van Loan §5.2.
+/// triangular with non-negative diagonal. Each reflection is formed from its column scaled by
+/// its largest entry ([`Reflector`]: no overflow or underflow at any size); a column with nothing
+/// below the diagonal but its own entry is left alone. Golub & Van Loan §5.2.
 fn triangularise<T: Scalar, const N: usize>(
     mut a: SMatrix<T, N, N>,
     mut z: SVector<T, N>,
 ) -> (SMatrix<T, N, N>, SVector<T, N>) {
     for j in 0..N {
-        let m = (j..N)
-            .map(|i| Float::abs(a[(i, j)]))
-            .fold(T::zero(), Float::max);
-        if m == T::zero() || !m.is_finite() {
-            continue;
+        let mut u = [T::zero(); N];
+        let u = &mut u[..N - j - 1];
+        for (i, ui) in u.iter_mut().enumerate() {
+            *ui = a[(j + 1 + i, j)];
         }
-        let sum = (j..N)
-            .map(|i| {
-                let v = a[(i, j)] / m;
-                v * v
-            })
-            .fold(T::zero(), |s, v| s + v);
-        let norm = m * Float::sqrt(sum);
-        let x0 = a[(j, j)];
-        let alpha = if x0 >= T::zero() { -norm } else { norm };
-        // v = x - α e_0; H = I - v v^T / (norm (norm + |x0|)) (v^T v = 2 norm (norm + |x0|)).
-        let v0 = x0 - alpha;
-        let beta = T::one() / (norm * (norm + Float::abs(x0)));
+        let Some(h) = Reflector::new(a[(j, j)], u) else {
+            continue;
+        };
         // Column j itself becomes (α, 0, …) below; the reflection acts on the columns after it.
         for k in j + 1..N {
-            let mut dot = v0 * a[(j, k)];
-            for i in j + 1..N {
-                dot += a[(i, j)] * a[(i, k)];
-            }
-            let f = beta * dot;
-            a[(j, k)] -= f * v0;
-            for i in j + 1..N {
-                let vi = a[(i, j)];
-                a[(i, k)] -= f * vi;
-            }
+            let col = &mut a.as_mut_slice()[k * N + j..(k + 1) * N];
+            let (top, rest) = col.split_at_mut(1);
+            h.apply(u, &mut top[0], rest);
         }
-        let mut dot = v0 * z[j];
-        for i in j + 1..N {
-            dot += a[(i, j)] * z[i];
-        }
-        let f = beta * dot;
-        z[j] -= f * v0;
-        for i in j + 1..N {
-            z[i] -= f * a[(i, j)];
-        }
-        a[(j, j)] = alpha;
+        let (top, rest) = z.as_mut_slice()[j..].split_at_mut(1);
+        h.apply(u, &mut top[0], rest);
+        a[(j, j)] = h.alpha;
         for i in j + 1..N {
             a[(i, j)] = T::zero();
         }
@@ -349,6 +421,7 @@ impl<T: Scalar, const N: usize> Form<T, N> for SrifForm<T, N> {
         let form = Self {
             r,
             z: SVector::zeros(),
+            cancellation: T::zero(),
         };
         // A `D_j` so small that its information overflows.
         form.check()?;
@@ -390,36 +463,64 @@ impl<T: Scalar, const N: usize> Form<T, N> for SrifForm<T, N> {
         let mut z = self.z;
         let pending = z.iter().any(|v| *v != T::zero());
         for j in 0..N {
-            let bj: SVector<T, N> = b.column(j).into_owned();
-            let m = bj
-                .iter()
-                .fold(T::zero(), |s, v| Float::max(s, Float::abs(*v)));
-            if m == T::zero() {
+            // Reflection j maps `(1, b_j)` (row j of the top block, still `e_j`, over the
+            // bottom rows) onto `(α, 0)`; the top row's other entries are zero, and what
+            // the reflection writes there (`R_w`, `R_wx`) is not kept.
+            let mut u: SVector<T, N> = b.column(j).into_owned();
+            let Some(h) = Reflector::new(T::one(), u.as_mut_slice()) else {
                 continue;
-            }
-            // σ = ||(1, b)||, scaled by max(1, |b|_max) so that neither square overflows.
-            let scale = Float::max(T::one(), m);
-            let inv_scale = T::one() / scale;
-            let sigma =
-                scale * Float::sqrt(inv_scale * inv_scale + (bj * inv_scale).norm_squared());
-            let beta = (T::one() / sigma) / (sigma + T::one());
+            };
             for k in j + 1..N {
-                let f = beta * bj.dot(&b.column(k));
-                let mut col = b.column_mut(k);
-                col -= bj * f;
+                h.apply(u.as_slice(), &mut T::zero(), b.column_mut(k).as_mut_slice());
             }
             for k in 0..N {
-                let f = beta * bj.dot(&a.column(k));
-                let mut col = a.column_mut(k);
-                col -= bj * f;
+                h.apply(u.as_slice(), &mut T::zero(), a.column_mut(k).as_mut_slice());
             }
             if pending {
-                let f = beta * bj.dot(&z);
-                z -= bj * f;
+                h.apply(u.as_slice(), &mut T::zero(), z.as_mut_slice());
             }
         }
+        // The reflections moved the prior information `R Φ^{-1}` into the rows that are not
+        // kept; what stays in column k was formed by cancellation, with a rounding error of
+        // `γ ||(R Φ^{-1})_{:,k}||₂` (Householder is backward stable column by column, Higham,
+        // *Accuracy and Stability*, Thm 19.4), against the `||a_{:,k}||₂` left (which the final
+        // triangularisation keeps, being orthogonal). Bounded through the largest entries,
+        // `||x||_∞ <= ||x||₂ <= sqrt(N) ||x||_∞`, by `γ sqrt(N) |(R Φ^{-1})_{:,k}|_∞ / |a_{:,k}|_∞`;
+        // at 1 no digit of the column is left.
+        let gamma = c::<T>(4.0 * (N + 1) as f64 * (N as f64).sqrt()) * eps::<T>();
+        let largest = |m: &SMatrix<T, N, N>, k: usize| {
+            m.column(k)
+                .iter()
+                .fold(T::zero(), |s, v| Float::max(s, Float::abs(*v)))
+        };
+        let mut cancellation = T::zero();
+        for k in 0..N {
+            let (transported, left) = (largest(&a0, k), largest(&a, k));
+            if transported == T::zero() {
+                continue;
+            }
+            if gamma * transported >= left {
+                return Err(FilterError::InformationCancelled {
+                    column: k,
+                    transported: to_f64(transported),
+                    left: to_f64(left),
+                });
+            }
+            cancellation = Float::max(cancellation, gamma * transported / left);
+        }
         let (r, z) = triangularise(a, z);
-        Ok(Self { r, z })
+        // A state whose information fell below `1 / sqrt(MAX)` has a variance beyond the
+        // largest finite number (`P_jj >= 1 / R_jj²`): the covariance the other forms compute
+        // overflows, and so would this one's. (A state with no information at all, `R_jj = 0`,
+        // is a diffuse state, reported as such.)
+        let floor = T::one() / Float::sqrt(<T as Float>::max_value());
+        if (0..N).any(|j| {
+            let d = Float::abs(r[(j, j)]);
+            d > T::zero() && d < floor
+        }) {
+            return Err(FilterError::NonFinite { what: "covariance" });
+        }
+        Ok(Self { r, z, cancellation })
     }
 
     /// `P H^T = R^{-1} (R^{-T} H^T)`; `+∞` while some state is not determined.
@@ -511,7 +612,7 @@ impl<T: Scalar, const N: usize> Form<T, N> for SrifForm<T, N> {
             min_ud_diagonal: None,
             asymmetry: T::zero(),
             condition: Some(condition),
-            cancellation: T::zero(),
+            cancellation: self.cancellation,
         }
     }
 }
@@ -533,40 +634,21 @@ impl<T: Scalar, const N: usize> SrifForm<T, N> {
         let mut top = SMatrix::<T, N, M>::zeros();
         let mut bottom = SMatrix::<T, M, M>::identity();
         for j in 0..N {
-            let m = w.column(j).iter().fold(Float::abs(self.r[(j, j)]), |s, v| {
-                Float::max(s, Float::abs(*v))
-            });
-            if w.column(j).iter().all(|v| *v == T::zero()) || !m.is_finite() {
+            // Reflect (x0, w_j) onto (α, 0) with α = -sign(x0) ||(x0, w_j)|| (no cancellation
+            // in x0 - α), and flip the row after if α < 0.
+            let mut vj: SVector<T, M> = w.column(j).into_owned();
+            let Some(refl) = Reflector::new(self.r[(j, j)], vj.as_mut_slice()) else {
                 continue;
-            }
-            let x0 = self.r[(j, j)];
-            let norm = m * Float::sqrt(
-                (x0 / m) * (x0 / m)
-                    + w.column(j)
-                        .iter()
-                        .fold(T::zero(), |s, v| s + (*v / m) * (*v / m)),
-            );
-            // Reflect (x0, w_j) onto (norm, 0): v = (x0 - norm, w_j) after `alpha = norm`
-            // would cancel for x0 > 0, so take alpha = -sign(x0) norm and flip the row after.
-            let alpha = if x0 >= T::zero() { -norm } else { norm };
-            let v0 = x0 - alpha;
-            let beta = T::one() / (norm * (norm + Float::abs(x0)));
-            let vj: SVector<T, M> = w.column(j).into_owned();
+            };
+            let u = vj.as_slice();
             for k in j + 1..N {
-                let f = beta * (v0 * self.r[(j, k)] + vj.dot(&w.column(k)));
-                self.r[(j, k)] -= f * v0;
-                let mut col = w.column_mut(k);
-                col -= vj * f;
+                refl.apply(u, &mut self.r[(j, k)], w.column_mut(k).as_mut_slice());
             }
-            let f = beta * (v0 * self.z[j] + vj.dot(&eta));
-            self.z[j] -= f * v0;
-            eta -= vj * f;
+            refl.apply(u, &mut self.z[j], eta.as_mut_slice());
             for col in 0..M {
-                let f = beta * (v0 * top[(j, col)] + vj.dot(&bottom.column(col)));
-                top[(j, col)] -= f * v0;
-                let mut bc = bottom.column_mut(col);
-                bc -= vj * f;
+                refl.apply(u, &mut top[(j, col)], bottom.column_mut(col).as_mut_slice());
             }
+            let alpha = refl.alpha;
             self.r[(j, j)] = alpha;
             w.column_mut(j).fill(T::zero());
             if alpha < T::zero() {
