@@ -80,8 +80,9 @@ impl<T: Scalar, const N: usize> SrifForm<T, N> {
 
     /// The last time update's cancellation of the prior information: the largest
     /// `4 (N + 1) sqrt(N) ε |(R Φ^{-1})_{:,k}|_∞ / |R⁻_{:,k}|_∞`, a bound on the relative
-    /// rounding error of what it kept of a column (0 before any time update). At 1 the time update is refused
-    /// ([`FilterError::InformationCancelled`]); above 0.1 the health verdict is failing.
+    /// rounding error of what it kept of a column (0 before any time update). At 1 the time
+    /// update is refused ([`FilterError::InformationCancelled`]); from 0.1 the health verdict
+    /// is failing, from `1e-3` degraded.
     pub fn cancellation(&self) -> T {
         self.cancellation
     }
