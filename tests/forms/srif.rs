@@ -188,12 +188,14 @@ fn a_whitened_row_far_above_the_information_is_reflected() {
 /// the covariance forms handle easily (`σ >= 1e-8` here) is taken, and a step that keeps
 /// under one digit by its own bound is reported `failing`.
 ///
-/// Tolerance of a taken result: each step is backward stable column by column with
-/// `γ = 4 (N + 1) ε` of each column's norm (Higham, *Accuracy and Stability*, Thm 19.4), and
-/// a time update adds the cancellation it reports, `γ ||(R Φ^{-1})_{:,k}|| / ||R⁻_{:,k}||`,
-/// relative to column k of what it keeps; the variances `P = R^{-1} R^{-T}` then move by at
-/// most twice the sum over the steps times `cond(R) = || |R^{-1}| |R| ||_∞` (Skeel's condition
-/// number, which the information's range does not change), computed from the final `R`.
+/// Tolerance of a taken result: the rounding of each step, backward stable column by column
+/// with `γ = 4 (N + 1) ε` of each column's norm (Higham, *Accuracy and Stability*, Thm 19.4),
+/// moves each variance by at most `2 γ cond(R)` relative per step, with
+/// `cond(R) = || |R^{-1}| |R| ||_∞` Skeel's condition number (which the information's range
+/// does not change), computed from the final `R`; and each time update's cancellation adds its
+/// own bound, [`SrifForm::cancellation`](kestrel::filter::SrifForm::cancellation), relative to
+/// `||P⁻||_F` (so `bound · ||P||_F` absolute; the transition here neither grows nor shrinks
+/// what earlier steps left, `||Φ|| ≈ 1`).
 #[test]
 fn information_far_above_what_a_time_update_leaves_is_refused_not_cancelled() {
     use kestrel::core::Dd;
@@ -221,14 +223,17 @@ fn information_far_above_what_a_time_update_leaves_is_refused_not_cancelled() {
         let mut kf = SrifFilter::new(Vector4::zeros(), p0).unwrap();
         let mut reference = SqrtFilter::new(Vector4::zeros(), p0.map(Dd::from)).unwrap();
         let mut refused = None;
-        // Σ over the steps of the relative column perturbation each one allows.
-        let mut perturbation = 0.0;
+        // Σ over the steps of `γ` and of the time updates' cancellation bounds.
+        let (mut rounding, mut cancelled) = (0.0, 0.0);
         'epochs: for epoch in 0..4 {
             if epoch > 0 {
                 reference.predict(&step_dd).unwrap();
                 let before = format!("{kf:?}");
                 match kf.predict(&step) {
-                    Ok(()) => perturbation += gamma + kf.factors().cancellation(),
+                    Ok(()) => {
+                        rounding += gamma;
+                        cancelled += kf.factors().cancellation();
+                    }
                     Err(e) => {
                         assert!(
                             matches!(e, FilterError::InformationCancelled { .. }),
@@ -248,7 +253,7 @@ fn information_far_above_what_a_time_update_leaves_is_refused_not_cancelled() {
                 };
                 kf.update(&row, &(), &Vector1::new(z), None)
                     .unwrap_or_else(|e| panic!("σ = {sigma:e}, epoch {epoch}: {e}"));
-                perturbation += gamma;
+                rounding += gamma;
                 let row = LinearSensor {
                     h: h.map(Dd::from),
                     r: Matrix1::new(Dd::from(r)),
@@ -279,18 +284,19 @@ fn information_far_above_what_a_time_update_leaves_is_refused_not_cancelled() {
             .row_iter()
             .map(|row| row.sum())
             .fold(0.0, f64::max);
-        let bound = 2.0 * cond * perturbation;
         let (p, want) = (kf.covariance(), reference.covariance());
+        let want = want.map(kestrel::core::scalar::to_f64);
         let mut worst = 0.0f64;
         for i in 0..4 {
-            let w = kestrel::core::scalar::to_f64(want[(i, i)]);
-            let e = (p[(i, i)] - w).abs() / w;
+            let w = want[(i, i)];
+            let bound = 2.0 * cond * rounding * w + cancelled * want.norm();
+            let e = (p[(i, i)] - w).abs();
             assert!(
                 e <= bound,
                 "σ = {sigma:e}: P_{i}{i} = {:e} against {w:e}: {e:e} above {bound:e}",
                 p[(i, i)]
             );
-            worst = worst.max(e);
+            worst = worst.max(e / w);
         }
         // A result whose own bound keeps under one digit says so.
         if kf.factors().cancellation() >= 0.1 {

@@ -242,6 +242,53 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64),
+        max_global_rejects: 1 << 20,
+        ..ProptestConfig::default()
+    })]
+
+    /// The same score where the prior is far more certain than one step of process noise
+    /// leaves the state: prior variances scaled by `10^-60 … 10^-8` against the process noise
+    /// above (`1e-3` and below), in f64 (f32 cannot hold such a prior). The information form's
+    /// time update forms what is left of that information by cancellation; it once kept only
+    /// rounding there, a variance wrong by orders of magnitude reported `ok`, which this
+    /// property fails on. Every form must be within 1e-3 of the reference, flagged in time,
+    /// or refused.
+    #[test]
+    fn the_health_verdict_holds_when_the_prior_is_far_more_certain_than_the_process_noise(
+        p0 in kestrel_testkit::strategies::spd::<3>(1e4, 1.0),
+        scale in -60.0f64..-8.0,
+        phi in kestrel_testkit::strategies::transition::<3>(0.2),
+        q in kestrel_testkit::strategies::spd::<3>(1e4, 1e-3),
+        h in kestrel_testkit::strategies::measurement_row::<3>(),
+        log_r in -2.0f64..2.0,
+        seed in 0u64..1000,
+    ) {
+        let p0 = p0 * 10f64.powf(scale);
+        let problem = Problem::<3, 1>::simulated(
+            nalgebra::Vector3::zeros(), p0, 20, phi, q, h, Matrix1::new(10f64.powf(log_r)),
+            |_| true, seed,
+        ).unwrap();
+        let config = Config {
+            timing_epochs: 0,
+            precisions: vec![Precision::F64],
+            ..Config::default()
+        };
+        let report = compare(&problem, &config);
+        prop_assume!(report.reference_failure.is_none());
+        for row in &report.rows {
+            let first = row.series.iter().find(|(_, e)| *e > 1e-3).map(|&(k, _)| k);
+            let refused = row.failure.as_ref().map(|f| f.epoch);
+            if let Some(k) = first.into_iter().chain(refused).min() {
+                let in_time = refused == Some(k) || row.flag.as_ref().is_some_and(|f| f.epoch <= k);
+                prop_assert!(in_time, "{} failed unflagged: {row:?}", row.label());
+            }
+        }
+    }
+}
+
 /// A diffuse prior: the information form holds it exactly (its reference is the same form in
 /// `Dd`), the other forms through the substitute variance `V`, whose own error the lab reports.
 ///

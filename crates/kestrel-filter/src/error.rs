@@ -102,19 +102,20 @@ pub enum FilterError {
     /// A square-root information time update in which the process noise cancelled the prior
     /// information below its own rounding: column `column` of `R Φ^{-1}` (largest entry
     /// `transported`) kept `left` (its largest entry after the process noise's reflections),
-    /// and the bound on its rounding, `4 (N + 1) sqrt(N) ε transported`, is at least that: no
-    /// significant digit is left. A prior far
-    /// more certain than one step of process noise leaves it (information `1e30` against
-    /// a predicted variance near 1); the covariance forms compute it without cancellation.
+    /// and the bound on its rounding, `4 (N + 1) sqrt(N) ε transported`, is at least that, or
+    /// the state the prior determined was left undetermined: no digit of it is certain. A
+    /// prior far more certain than one step of process noise leaves it (information `1e30`
+    /// against a predicted variance near 1); the covariance forms add `Q_d` instead of
+    /// cancelling information and compute it.
     #[error(
         "the time update cancelled the prior information below its rounding (column {column} of R Φ^-1: {transported:e} transported, {left:e} left): no significant digit left"
     )]
     InformationCancelled {
         /// The column of `R Φ^{-1}`.
         column: usize,
-        /// Its norm.
+        /// Its largest entry.
         transported: f64,
-        /// Its norm after the process noise's reflections.
+        /// Its largest entry after the process noise's reflections.
         left: f64,
     },
     /// A scalar update asked of a square-root information form with data pending (a state not

@@ -78,11 +78,12 @@ impl<T: Scalar, const N: usize> SrifForm<T, N> {
         &self.z
     }
 
-    /// The last time update's cancellation of the prior information: the largest
-    /// `4 (N + 1) sqrt(N) ε |(R Φ^{-1})_{:,k}|_∞ / |R⁻_{:,k}|_∞`, a bound on the relative
-    /// rounding error of what it kept of a column (0 before any time update). At 1 the time
-    /// update is refused ([`FilterError::InformationCancelled`]); from 0.1 the health verdict
-    /// is failing, from `1e-3` degraded.
+    /// The last time update's cancellation of the prior information: the bound
+    /// `2 u ||R Φ^{-1}|| (1 + ||G||) (||Φ||² ||R^{-1}||² + ||G||²)^{1/2}` (`u = 32 N ε`,
+    /// Frobenius norms) on the relative rounding error of the predicted `P⁻` (0 before any
+    /// time update, and while a state of the prior is not determined). From 0.1 the health
+    /// verdict is failing, from `1e-3` degraded. A time update whose kept column is rounding
+    /// by its own bound is refused ([`FilterError::InformationCancelled`]).
     pub fn cancellation(&self) -> T {
         self.cancellation
     }
@@ -109,6 +110,27 @@ impl<T: Scalar, const N: usize> SrifForm<T, N> {
             y[i] /= self.r[(i, i)];
         }
         y
+    }
+
+    /// `||R^{-1}||_F` (`R` determined, so `||P||_F^{1/2} <= ||R^{-1}||_F`), by back
+    /// substitution with the diagonal's reciprocals (a bound needs no more than that).
+    fn inverse_norm(&self) -> T {
+        let mut recip = [T::zero(); N];
+        for (i, r) in recip.iter_mut().enumerate() {
+            *r = T::one() / self.r[(i, i)];
+        }
+        let mut inv = SMatrix::<T, N, N>::zeros();
+        for j in 0..N {
+            inv[(j, j)] = recip[j];
+            for i in (0..j).rev() {
+                let mut s = T::zero();
+                for k in i + 1..=j {
+                    s += self.r[(i, k)] * inv[(k, j)];
+                }
+                inv[(i, j)] = -s * recip[i];
+            }
+        }
+        scaled_norm(inv.iter())
     }
 
     /// `R^{-1}` (`R` determined), column by column.
@@ -275,6 +297,11 @@ fn solve_transposed<T: Scalar, const N: usize>(
 /// `||x||₂` formed as `m ||x / m||₂` with `m = |x|_∞`, so that it neither overflows nor
 /// underflows where the norm itself does not.
 fn scaled_norm<'a, T: Scalar>(x: impl Iterator<Item = &'a T> + Clone) -> T {
+    // The plain sum of squares where it is safely inside the range (the common case).
+    let plain = x.clone().fold(T::zero(), |s, v| s + *v * *v);
+    if plain.is_finite() && plain > <T as Float>::min_positive_value() / eps::<T>() {
+        return Float::sqrt(plain);
+    }
     let m = x
         .clone()
         .fold(T::zero(), |m, v| Float::max(m, Float::abs(*v)));
@@ -481,34 +508,6 @@ impl<T: Scalar, const N: usize> Form<T, N> for SrifForm<T, N> {
                 h.apply(u.as_slice(), &mut T::zero(), z.as_mut_slice());
             }
         }
-        // The reflections moved the prior information `R Φ^{-1}` into the rows that are not
-        // kept; what stays in column k was formed by cancellation, with a rounding error of
-        // `γ ||(R Φ^{-1})_{:,k}||₂` (Householder is backward stable column by column, Higham,
-        // *Accuracy and Stability*, Thm 19.4), against the `||a_{:,k}||₂` left (which the final
-        // triangularisation keeps, being orthogonal). Bounded through the largest entries,
-        // `||x||_∞ <= ||x||₂ <= sqrt(N) ||x||_∞`, by `γ sqrt(N) |(R Φ^{-1})_{:,k}|_∞ / |a_{:,k}|_∞`;
-        // at 1 no digit of the column is left.
-        let gamma = c::<T>(4.0 * (N + 1) as f64 * (N as f64).sqrt()) * eps::<T>();
-        let largest = |m: &SMatrix<T, N, N>, k: usize| {
-            m.column(k)
-                .iter()
-                .fold(T::zero(), |s, v| Float::max(s, Float::abs(*v)))
-        };
-        let mut cancellation = T::zero();
-        for k in 0..N {
-            let (transported, left) = (largest(&a0, k), largest(&a, k));
-            if transported == T::zero() {
-                continue;
-            }
-            if gamma * transported >= left {
-                return Err(FilterError::InformationCancelled {
-                    column: k,
-                    transported: to_f64(transported),
-                    left: to_f64(left),
-                });
-            }
-            cancellation = Float::max(cancellation, gamma * transported / left);
-        }
         let (r, z) = triangularise(a, z);
         // A state whose information fell below `1 / sqrt(MAX)` has a variance beyond the
         // largest finite number (`P_jj >= 1 / R_jj²`): the covariance the other forms compute
@@ -521,7 +520,60 @@ impl<T: Scalar, const N: usize> Form<T, N> for SrifForm<T, N> {
         }) {
             return Err(FilterError::NonFinite { what: "covariance" });
         }
-        Ok(Self { r, z, cancellation })
+        // The reflections moved the prior information `R Φ^{-1}` into the rows that are not
+        // kept; what is left was formed by cancellation. They are backward stable column by
+        // column (Higham, *Accuracy and Stability*, Thm 19.4), `γ ||x_k||` for column k with
+        // `γ = 4 (N + 1) ε`: what is left of column k of `R Φ^{-1}` carries a rounding of
+        // `γ ||(R Φ^{-1})_{:,k}||₂ <= γ sqrt(N) |(R Φ^{-1})_{:,k}|_∞` against its
+        // `||a_{:,k}||₂ >= |a_{:,k}|_∞` (which the final triangularisation keeps, being
+        // orthogonal). Where that rounding reaches what is left, the column is rounding and
+        // the time update is refused; so is one that leaves undetermined a state the prior
+        // determined (a time update only spreads information).
+        let gamma = c::<T>(4.0 * (N + 1) as f64 * (N as f64).sqrt()) * eps::<T>();
+        let largest = |m: &SMatrix<T, N, N>, k: usize| {
+            m.column(k)
+                .iter()
+                .fold(T::zero(), |s, v| Float::max(s, Float::abs(*v)))
+        };
+        let determined = self.determined();
+        let refuse = |k: usize| FilterError::InformationCancelled {
+            column: k,
+            transported: to_f64(largest(&a0, k)),
+            left: to_f64(largest(&a, k)),
+        };
+        for k in 0..N {
+            let transported = largest(&a0, k);
+            if transported > T::zero() && gamma * transported >= largest(&a, k) {
+                return Err(refuse(k));
+            }
+        }
+        let mut next = Self {
+            r,
+            z,
+            cancellation: T::zero(),
+        };
+        if determined {
+            if let Some(k) = (0..N).find(|&k| {
+                let col = next.r.column(k);
+                Float::abs(next.r[(k, k)])
+                    <= c::<T>(N as f64) * eps::<T>() * scaled_norm(col.iter())
+            }) {
+                return Err(refuse(k));
+            }
+            // The health's bound on the whole of `P⁻` (the information term of
+            // `kestrel_testkit::conformance::RoundingBound`, `u = 32 N ε`): the reflections
+            // perturb the array `[-R Φ^{-1} G, R Φ^{-1}]` by `u ||R Φ^{-1}|| (1 + ||G||)`,
+            // which moves `P⁻ = (R⁻^T R⁻)^{-1}` by twice that times `||P⁻||^{3/2}`: relative
+            // to `||P⁻||`, `2 u ||R Φ^{-1}|| (1 + ||G||) ||P⁻||^{1/2}`, with `||P⁻||^{1/2}`
+            // bounded from the inputs, `(||Φ||² ||R^{-1}||² + ||G||²)^{1/2}` (Frobenius norms,
+            // each at least the 2-norm). It sees a direction the columns do not single out.
+            let unit = c::<T>(32.0 * N as f64) * eps::<T>();
+            let g_norm = scaled_norm(g.iter());
+            let array = scaled_norm(a0.iter()) * (T::one() + g_norm);
+            let spread = Float::hypot(scaled_norm(step.phi().iter()) * self.inverse_norm(), g_norm);
+            next.cancellation = c::<T>(2.0) * unit * array * spread;
+        }
+        Ok(next)
     }
 
     /// `P H^T = R^{-1} (R^{-T} H^T)`; `+∞` while some state is not determined.
