@@ -228,26 +228,8 @@ proptest! {
         ).unwrap();
         let report = compare(&problem, &Config { timing_epochs: 0, ..Config::default() });
         prop_assume!(report.reference_failure.is_none());
-        for row in &report.rows {
-            // Flagged in time where e_P (Frobenius) exceeds 1e-3: its first such epoch from
-            // the series (one point per epoch at 150 epochs), or a refusal.
-            let first = row.series.iter().find(|(_, e)| *e > 1e-3).map(|&(k, _)| k);
-            let refused = row.failure.as_ref().map(|f| f.epoch);
-            if let Some(k) = first.into_iter().chain(refused).min() {
-                let in_time = refused == Some(k) || row.flag.as_ref().is_some_and(|f| f.epoch <= k);
-                prop_assert!(in_time, "{} failed unflagged: {row:?}", row.label());
-            }
-            prop_assert!(!row.false_alarm(), "{} within 1e-6 yet failing: {row:?}", row.label());
-        }
+        flagged_in_time(&report, true)?;
     }
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64),
-        max_global_rejects: 1 << 20,
-        ..ProptestConfig::default()
-    })]
 
     /// The same score where the prior is far more certain than one step of process noise
     /// leaves the state: prior variances scaled by `10^-60 … 10^-8` against the process noise
@@ -278,15 +260,30 @@ proptest! {
         };
         let report = compare(&problem, &config);
         prop_assume!(report.reference_failure.is_none());
-        for row in &report.rows {
-            let first = row.series.iter().find(|(_, e)| *e > 1e-3).map(|&(k, _)| k);
-            let refused = row.failure.as_ref().map(|f| f.epoch);
-            if let Some(k) = first.into_iter().chain(refused).min() {
-                let in_time = refused == Some(k) || row.flag.as_ref().is_some_and(|f| f.epoch <= k);
-                prop_assert!(in_time, "{} failed unflagged: {row:?}", row.label());
-            }
+        flagged_in_time(&report, false)?;
+    }
+}
+
+/// Every configuration of `report` more than 1e-3 wrong in `e_P` (Frobenius) is flagged at or
+/// before its first such epoch (from the series: one point per epoch at these epoch counts)
+/// or refused there; with `false_alarms`, none that stays within 1e-6 is called failing.
+fn flagged_in_time(report: &kestrel::lab::Report, false_alarms: bool) -> Result<(), TestCaseError> {
+    for row in &report.rows {
+        let first = row.series.iter().find(|(_, e)| *e > 1e-3).map(|&(k, _)| k);
+        let refused = row.failure.as_ref().map(|f| f.epoch);
+        if let Some(k) = first.into_iter().chain(refused).min() {
+            let in_time = refused == Some(k) || row.flag.as_ref().is_some_and(|f| f.epoch <= k);
+            prop_assert!(in_time, "{} failed unflagged: {row:?}", row.label());
+        }
+        if false_alarms {
+            prop_assert!(
+                !row.false_alarm(),
+                "{} within 1e-6 yet failing: {row:?}",
+                row.label()
+            );
         }
     }
+    Ok(())
 }
 
 /// A diffuse prior: the information form holds it exactly (its reference is the same form in
