@@ -161,9 +161,9 @@ struct Series {
 
 /// Per trajectory, channel, window and combination of the values of the keys after the
 /// first: the window RMS against the first key (on a log axis if its values are positive and
-/// span a decade or more; the values named at their ticks if they are not all numbers), one line with 95%
-/// error bars per variant; and beside it the paired differences from point 0 with their
-/// intervals (`…-difference`).
+/// span a decade or more; the values named at their ticks if they are not all numbers), one
+/// line with 95% error bars per variant; and beside it the paired differences from point 0
+/// with their intervals (`…-difference`).
 fn figures(
     dir: &Path,
     keys: &[String],

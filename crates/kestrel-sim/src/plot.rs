@@ -123,8 +123,6 @@ fn darker(c: RGBColor) -> RGBColor {
     RGBColor(f(c.0), f(c.1), f(c.2))
 }
 
-/// A tick label: the fewest decimals that represent the tick (to `1e-9` relative), so integers
-/// have no decimal point and no label carries a trailing zero (`2`, `0.2`, `0.05`, `999.96`).
 /// An x tick's label: the name of abscissa `v` on a categorical axis (none between
 /// them), else [`tick_label`].
 fn x_label(v: f64, names: &[String]) -> String {
@@ -139,6 +137,8 @@ fn x_label(v: f64, names: &[String]) -> String {
     }
 }
 
+/// A tick label: the fewest decimals that represent the tick (to `1e-9` relative), so integers
+/// have no decimal point and no label carries a trailing zero (`2`, `0.2`, `0.05`, `999.96`).
 fn tick_label(v: f64) -> String {
     if !v.is_finite() {
         return String::new();
