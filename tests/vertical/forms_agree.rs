@@ -85,3 +85,56 @@ fn a_declared_feedforward_variant_is_a_lab_case_with_its_state_names() {
         assert!(names.contains(&state.as_str()), "{}: {state}", row.label());
     }
 }
+
+/// A scenario on which some forms fail is still a lab case: the recording flight runs no
+/// filter (a feedforward variant's inputs do not depend on one), so the lab reports each
+/// form's verdict instead of stopping at the first form that fails.
+///
+/// The case: a height prior of σ = 1e30 m. The first barometer update must bring a 1e60 m²
+/// variance down to a few m² (σ_baro = 3 m); a covariance form forms that by subtraction with
+/// a rounding of about ε·1e60 ≈ 2e44 m², so the conventional and Joseph forms must refuse
+/// (an indefinite innovation covariance), while the factored forms carry the prior's square
+/// root (1e30) and complete. Every configuration must either refuse or be flagged by its
+/// health verdict: with a 1e30 m residual, f64's rounding of the state alone (ε·1e30 m) is
+/// far beyond the posterior σ.
+#[test]
+fn a_scenario_some_forms_fail_on_is_still_a_lab_case() {
+    use kestrel::lab::{Config, Precision};
+    let mut sc = Scenario::paper();
+    sc.initial.height_sigma = 1e30;
+    sc.run.duration = 30.0;
+    sc.run.windows = vec![[0.0, 30.0]];
+    sc.trajectory.truncate(1);
+    let r = sc.resolve().unwrap();
+    let cfg = Config {
+        precisions: vec![Precision::F64],
+        ..Config::default()
+    };
+    let cases = kestrel::vertical::forms::cases(&r, &cfg, |id| id == "paper-conventional")
+        .expect("the recording runs no filter, so no form's failure stops it");
+    assert_eq!(cases.len(), 1);
+    let report = &cases[0].points[0].report;
+    assert_eq!(report.epochs, 301);
+    for row in &report.rows {
+        let covariance = row.form == "conventional" || row.form == "joseph";
+        if covariance {
+            assert!(
+                row.failure.is_some(),
+                "{} took a 1e60 cancellation",
+                row.label()
+            );
+        }
+        if row.form == "ud" || row.form == "sqrt" {
+            assert!(row.failure.is_none(), "{}: {:?}", row.label(), row.failure);
+        }
+        assert!(
+            row.failure.is_some() || row.flag.is_some(),
+            "{} is wrong by {:.1e} σ and not flagged",
+            row.label(),
+            row.max_x_sigma
+        );
+    }
+    // Astronomical figures are shown in exponent notation, not as fifty digits.
+    let md = cases[0].markdown();
+    assert!(!md.contains("0000000000"), "{md}");
+}

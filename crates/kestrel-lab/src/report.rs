@@ -260,6 +260,16 @@ fn sci(v: f64) -> String {
     }
 }
 
+/// `v` with `decimals` fixed decimals below `1e4` in magnitude, in [`sci`] notation beyond
+/// (a mean NIS or a ratio of `1e40` would otherwise print forty digits).
+fn fixed(v: f64, decimals: usize) -> String {
+    if v.abs() < 1e4 {
+        format!("{v:.decimals$}")
+    } else {
+        sci(v)
+    }
+}
+
 impl CaseReport {
     /// The case as Markdown: a heading, its source, then one table per point.
     pub fn markdown(&self) -> String {
@@ -317,7 +327,7 @@ impl CaseReport {
                         if v - 1.0 < 0.01 {
                             format!("1 + {:.0e}", v - 1.0)
                         } else {
-                            format!("{v:.3}")
+                            fixed(v, 3)
                         }
                     } else if v.is_infinite() {
                         "∞".to_string()
@@ -347,7 +357,7 @@ impl CaseReport {
                     failure,
                     row.not_psd_epochs,
                     got(row.max_asymmetry),
-                    row.mean_nis.map_or("-".to_string(), |v| format!("{v:.2}")),
+                    row.mean_nis.map_or("-".to_string(), |v| fixed(v, 2)),
                     flag,
                     row.ns_per_epoch
                         .map_or("-".to_string(), |v| format!("{v:.0}")),

@@ -134,6 +134,10 @@ impl<const N: usize> MeasurementModel<f64, N, 1> for ScalarMeasurement<N> {
 /// (compiled away); the forms lab records the inputs with it ([`crate::forms`]).
 /// Matrices are column-major slices of the filter's dimension.
 pub(crate) trait Tap {
+    /// Whether the flight runs its filter. A tap that only records the inputs of a variant
+    /// whose inputs do not depend on its filter (feedforward, linearised at the navigator)
+    /// flies without one, so that no form's failure stops the recording.
+    const FILTERS: bool = true;
     /// The time update into epoch `j > 0`: `Φ`, `Q_d`.
     fn step(&mut self, phi: &[f64], qd: &[f64]);
     /// A scalar update `z = H x + v`, `E[v²] = r`.
@@ -143,6 +147,7 @@ pub(crate) trait Tap {
 }
 
 impl<T: Tap + ?Sized> Tap for &mut T {
+    const FILTERS: bool = T::FILTERS;
     #[inline(always)]
     fn step(&mut self, phi: &[f64], qd: &[f64]) {
         (**self).step(phi, qd);
@@ -676,7 +681,9 @@ impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> 
             }
             self.tap
                 .step(self.step.phi().as_slice(), self.step.qd().as_slice());
-            self.kf.predict(&self.step).map_err(RunError::at(v, t))?;
+            if Tp::FILTERS {
+                self.kf.predict(&self.step).map_err(RunError::at(v, t))?;
+            }
         }
         let mut applied = false;
         for (m, b) in self.model.measured.iter().enumerate() {
@@ -690,6 +697,9 @@ impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> 
             b.fill(&row, h.as_mut_slice());
             let z = row.q - y;
             self.tap.update(h.as_slice(), row.r, z);
+            if !Tp::FILTERS {
+                continue;
+            }
             let o = self
                 .kf
                 .update(
@@ -722,6 +732,9 @@ impl<const N: usize, Nv: Navigator, Tp: Tap> Flight for Filtered<'_, N, Nv, Tp> 
         }
         self.nav.end_epoch(j);
         self.tap.end_epoch();
+        if !Tp::FILTERS {
+            return Ok(());
+        }
         let xh = self.kf.state();
         let p = self.kf.covariance();
         let k = j * r.ins_per_baro;

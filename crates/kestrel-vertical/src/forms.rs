@@ -12,12 +12,11 @@
 //! own estimate back into the mechanization and the EKF linearisation reads it, so the forms
 //! would no longer see the same inputs. A gated variant's record holds every reading offered
 //! to its filter; the lab applies them all (it compares forms, not gates). The recording
-//! flight uses the Joseph form, whatever the scenario's form, so that a form that fails on
-//! this problem is reported by the lab rather than stopping the recording.
+//! flight runs no filter (its inputs do not depend on one), so that a form that fails on this
+//! problem is reported by the lab rather than stopping the recording.
 
 use std::sync::Arc;
 
-use kestrel_filter::FormKind;
 use kestrel_lab::problem::{Epoch, Problem, Update};
 use kestrel_lab::report::{CaseReport, Point};
 use kestrel_lab::{Config, compare};
@@ -71,18 +70,16 @@ pub fn cases(
     cfg: &Config,
     wanted: impl Fn(&str) -> bool,
 ) -> Result<Vec<CaseReport>, RunError> {
-    let mut recording = resolved.clone();
-    recording.form = FormKind::Joseph;
-    let chosen: Vec<usize> = (0..recording.variants.len())
+    let chosen: Vec<usize> = (0..resolved.variants.len())
         .filter(|&i| {
-            let v = &recording.variants[i];
+            let v = &resolved.variants[i];
             replayable(v) && wanted(case_id(v))
         })
         .collect();
     let mut points: Vec<Vec<Point>> = vec![Vec::new(); chosen.len()];
-    for t in 0..recording.trajectories.len() {
-        let e = VerticalExperiment::new(&recording, t)?;
-        let sc = &recording.scenario;
+    for t in 0..resolved.trajectories.len() {
+        let e = VerticalExperiment::new(resolved, t)?;
+        let sc = &resolved.scenario;
         let seeds = SeedBank {
             master: sc.run.trajectory_streams.seed(sc.run.seed, t),
             run: 0,
@@ -90,7 +87,7 @@ pub fn cases(
         let s = e.sensors(seeds)?;
         let mut out = RunRecord::new(&e.layout());
         for (c, &vi) in chosen.iter().enumerate() {
-            let v = &recording.variants[vi];
+            let v = &resolved.variants[vi];
             let n = v.nees_dof();
             let mut tap = Record::new(n);
             e.run_variant(e.handles.variants[vi], v, &s, false, &mut out, &mut tap)?;
@@ -106,7 +103,7 @@ pub fn cases(
         .iter()
         .zip(points)
         .map(|(&vi, points)| {
-            let v = &recording.variants[vi];
+            let v = &resolved.variants[vi];
             let (title, source) = match CASES.iter().find(|(id, _)| *id == case_id(v)) {
                 Some((_, title)) => (
                     title.to_string(),
@@ -196,6 +193,7 @@ impl Record {
 }
 
 impl Tap for Record {
+    const FILTERS: bool = false;
     fn step(&mut self, phi: &[f64], qd: &[f64]) {
         debug_assert_eq!(phi.len(), self.n * self.n);
         self.current.0 = Some((phi.to_vec(), qd.to_vec()));
