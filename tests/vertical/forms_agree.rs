@@ -137,4 +137,20 @@ fn a_scenario_some_forms_fail_on_is_still_a_lab_case() {
     // Astronomical figures are shown in exponent notation, not as fifty digits.
     let md = cases[0].markdown();
     assert!(!md.contains("0000000000"), "{md}");
+    // A configuration whose verdict turned failing is shown failing, also when it turned
+    // degraded earlier within the same epoch (the square-root form here: degraded after the
+    // barometer, failing after the GPS update at epoch 0).
+    let mut failing_at_its_first_flag = 0;
+    for row in &report.rows {
+        let Some(ff) = &row.failing_flag else {
+            continue;
+        };
+        let cells = format!("| {} | {} | {} |", row.form, row.mode, row.precision);
+        let line = md.lines().find(|l| l.starts_with(&cells)).unwrap();
+        assert!(line.contains(&format!("failing @ {}", ff.epoch)), "{line}");
+        if row.flag.as_ref().is_some_and(|f| f.epoch == ff.epoch) {
+            failing_at_its_first_flag += 1;
+        }
+    }
+    assert!(failing_at_its_first_flag > 0, "{md}");
 }

@@ -309,10 +309,13 @@ impl CaseReport {
                     .flag
                     .as_ref()
                     .map_or("-".to_string(), |f| format!("{} @ {}", f.verdict, f.epoch));
+                // A verdict can turn degraded and failing within one epoch (after two of
+                // its updates): that epoch is shown as failing.
                 let flag = match (&row.failing_flag, &row.flag) {
                     (Some(ff), Some(f)) if ff.epoch != f.epoch => {
                         format!("{flag}, failing @ {}", ff.epoch)
                     }
+                    (Some(ff), _) => format!("failing @ {}", ff.epoch),
                     _ => flag,
                 };
                 let got = |v: f64| {
