@@ -2,58 +2,80 @@
 //!
 //! `P0 = I3`, `H = [[1,1,1],[1,1,1+δ]]`, `R = δ² I2`: as `δ → 0` the two measurements become
 //! nearly identical and nearly noise-free, and `S = H P H^T + R` becomes numerically singular.
-//! For each δ, scalar type and form, this prints what the update did: the typed error, or the
-//! smallest eigenvalue of the posterior and its relative (Frobenius) distance from the exact
-//! posterior.
+//! For each δ, scalar type and form, this prints what the update did and what the filter says
+//! about it:
+//!
+//! - the typed error of a refused update, or `accepted`;
+//! - the health verdict (`ok`, `degraded`, `failing`) the filter reports for the result;
+//! - whether the covariance the form represents is positive semi-definite: a covariance
+//!   form's stored `P` decided in double-double (`is_psd_exact`), a UD form's `D ≥ 0`; the
+//!   square-root and information forms represent `S S^T` and `(R^T R)^{-1}`, PSD by
+//!   construction;
+//! - `e_P = ‖P⁺ - P_exact‖_F / ‖P_exact‖_F` against the exact posterior of the inputs as
+//!   rounded to the scalar type (exact rational arithmetic), so that it is the form's error
+//!   alone, not the rounding of `1 + δ` and `δ²`.
+//!
+//! What to read: an accepted result more than a few digits wrong is never `ok`.
 //!
 //! Run: `cargo run --release --example 02_forms_ill_conditioned`
 
 use kestrel::core::Scalar;
-use kestrel::core::linalg::min_eigenvalue;
+use kestrel::core::linalg::is_psd_exact;
 use kestrel::prelude::*;
 use kestrel_testkit::reference::{GrewalAndrews, rel_frobenius};
 use nalgebra::{SVector, Vector2};
 
+/// Whether the represented covariance is positive semi-definite (see the module docs).
+fn represented_psd<T: Scalar>(f: &AnyFilter<T, 3>) -> &'static str {
+    match f {
+        AnyFilter::Covariance(k) if is_psd_exact(k.factors().p()) => "yes",
+        AnyFilter::Ud(k) if k.factors().d().iter().all(|&d| d >= T::zero()) => "yes (D ≥ 0)",
+        AnyFilter::Covariance(_) | AnyFilter::Ud(_) => "**no**",
+        _ => "yes (factored)",
+    }
+}
+
 fn run<T: Scalar>(label: &str, delta: f64) {
     let (p0, sensor) = GrewalAndrews::problem::<T>(delta);
-    let exact = GrewalAndrews::exact_posterior(delta);
+    let exact = GrewalAndrews::exact_posterior_rounded::<T>(delta);
     let z = Vector2::new(T::one(), T::one());
-    for (form, mode) in [
-        (FormKind::Conventional, UpdateMode::Batch),
-        (FormKind::Joseph, UpdateMode::Batch),
-        (FormKind::Conventional, UpdateMode::Sequential),
-        (FormKind::Joseph, UpdateMode::Sequential),
-        (FormKind::Ud, UpdateMode::Sequential),
-        (FormKind::SquareRoot, UpdateMode::Sequential),
-    ] {
-        let mut f = AnyFilter::<T, 3>::new(form, SVector::zeros(), p0, mode).expect("valid prior");
-        let name = format!(
-            "{}/{}",
-            form.id(),
-            if mode == UpdateMode::Batch {
-                "batch"
-            } else {
-                "seq"
+    for form in FormKind::ALL {
+        let modes: &[UpdateMode] = match form {
+            FormKind::Conventional | FormKind::Joseph => {
+                &[UpdateMode::Batch, UpdateMode::Sequential]
             }
-        );
-        match f.update(&sensor, &(), &z, None) {
-            Err(e) => println!("| {label} | {delta:.0e} | {name:<18} | error: {e} | | |"),
-            Ok(_) => {
-                let p = f.covariance();
-                let lmin = kestrel::core::scalar::to_f64(min_eigenvalue(&p));
-                let rel = rel_frobenius(&p, &exact);
-                let psd = if lmin >= 0.0 { "yes" } else { "**no**" };
-                println!(
-                    "| {label} | {delta:.0e} | {name:<18} | ok | {lmin:+.2e} ({psd}) | {rel:.2e} |"
-                );
+            _ => &[UpdateMode::Sequential],
+        };
+        for &mode in modes {
+            let mut f =
+                AnyFilter::<T, 3>::new(form, SVector::zeros(), p0, mode).expect("valid prior");
+            let name = format!(
+                "{}/{}",
+                form.id(),
+                if mode == UpdateMode::Batch {
+                    "batch"
+                } else {
+                    "seq"
+                }
+            );
+            match f.update(&sensor, &(), &z, None) {
+                Err(e) => println!("| {label} | {delta:.0e} | {name:<18} | refused: {e} | | | |"),
+                Ok(_) => {
+                    let verdict = format!("{:?}", f.health().verdict).to_lowercase();
+                    let rel = rel_frobenius(&f.covariance(), &exact);
+                    println!(
+                        "| {label} | {delta:.0e} | {name:<18} | accepted | {verdict} | {} | {rel:.2e} |",
+                        represented_psd(&f)
+                    );
+                }
             }
         }
     }
 }
 
 fn main() {
-    println!("| type | δ | form | update | λ_min(P⁺) (PSD?) | ‖P⁺ - P_exact‖/‖P_exact‖ |");
-    println!("|---|---|---|---|---|---|");
+    println!("| type | δ | form | update | verdict | represented P PSD? | e_P |");
+    println!("|---|---|---|---|---|---|---|");
     for delta in [1e-2, 1e-3, 1e-4, 1e-6, 1e-9] {
         run::<f64>("f64", delta);
     }
