@@ -163,6 +163,55 @@ fn an_indefinite_prior_is_refused_alike() {
     assert!(report.rows.iter().all(|r| !r.has_results()));
 }
 
+/// A prior that one form cannot hold is that form's failure, flagged in time by its refusal,
+/// and the score counts it: a zero variance is an exact prior for the covariance forms and
+/// infinite information for the square-root information form, which refuses it.
+#[test]
+fn a_prior_one_form_refuses_is_scored_as_its_failure() {
+    let problem = Problem::<2, 1>::lti(
+        Vector2::zeros(),
+        Matrix2::new(1.0, 0.0, 0.0, 0.0),
+        10,
+        Matrix2::identity(),
+        Matrix2::identity() * 1e-3,
+        |_, u| {
+            u.push(Update {
+                h: nalgebra::Matrix1x2::new(1.0, 0.0),
+                r: Matrix1::new(1.0),
+                z: Vector1::new(0.5),
+            })
+        },
+    );
+    let cfg = Config {
+        precisions: vec![Precision::F64],
+        ..Config::default()
+    };
+    let report = compare(&problem, &cfg);
+    let srif = report.rows.iter().find(|r| r.form == "srif").unwrap();
+    assert!(
+        srif.failure
+            .as_ref()
+            .is_some_and(|f| f.error.starts_with("prior refused")),
+        "{srif:?}"
+    );
+    assert_eq!(srif.flagged_in_time(), Some(true));
+    let refused = report.rows.iter().filter(|r| r.failure.is_some()).count();
+    let case = kestrel::lab::CaseReport {
+        id: "zero-variance".into(),
+        title: String::new(),
+        source: String::new(),
+        parameter: None,
+        points: vec![kestrel::lab::report::Point {
+            value: None,
+            label: None,
+            report,
+        }],
+    };
+    let score = Score::of(&[case]);
+    assert!(score.failing >= refused && refused >= 1, "{score:?}");
+    assert_eq!(score.flagged_in_time, score.failing, "{score:?}");
+}
+
 /// The target for the health verdict, on the reduced catalogue CI runs: every failing
 /// configuration (e_P above 1e-3, an indefinite P, a refusal) flagged in time, none that stays
 /// within 1e-6 flagged as failing, and every configuration more than 1e-3 wrong in its worst

@@ -355,6 +355,9 @@ fn run_precision<T: Scalar, const N: usize, const M: usize>(
                         epoch: 0,
                         error: format!("prior refused: {e}"),
                     });
+                    // A refusal, like one at any later epoch: a failing configuration,
+                    // flagged in time by the refusal itself.
+                    row.exceeded = Some(0);
                     None
                 }
             };
