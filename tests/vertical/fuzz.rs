@@ -217,6 +217,20 @@ fn names_something(message: &str) -> bool {
         .any(|w| message.contains(w))
 }
 
+/// Whether a message shows its numbers readably: no run of more than 20 digits (`f64`'s
+/// `Display` writes `1e-160` as 161 zeros and a one, and `f64::MAX` with 309 digits; 17
+/// significant digits round-trip any `f64`).
+fn readable(message: &str) -> bool {
+    let mut run = 0;
+    for c in message.chars() {
+        run = if c.is_ascii_digit() { run + 1 } else { 0 };
+        if run > 20 {
+            return false;
+        }
+    }
+    true
+}
+
 /// How far an input got.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Outcome {
@@ -244,6 +258,9 @@ fn check(bytes: &[u8]) -> Result<Outcome, String> {
     };
     let resolved = match sc.resolve() {
         Ok(r) => r,
+        Err(e @ ScenarioError::Invalid { .. }) if !readable(&e.to_string()) => {
+            return Err(format!("unreadable number in: {e}"));
+        }
         Err(ScenarioError::Invalid { field, .. }) if !field.is_empty() => {
             return Ok(Outcome::Invalid);
         }
@@ -279,7 +296,9 @@ fn check(bytes: &[u8]) -> Result<Outcome, String> {
         Err(ReproduceError::TooLarge { fields, .. }) if !fields.is_empty() => Ok(Outcome::Skipped),
         Err(e) => {
             let m = e.to_string();
-            if names_something(&m) {
+            if !readable(&m) {
+                Err(format!("unreadable number in: {m}"))
+            } else if names_something(&m) {
                 Ok(Outcome::RunError)
             } else {
                 Err(format!("run error names nothing: {m}"))

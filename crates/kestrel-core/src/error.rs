@@ -5,7 +5,7 @@
 #[non_exhaustive]
 pub enum CoreError {
     /// The time step was zero, negative or not finite.
-    #[error("time step must be finite and > 0, got {dt}")]
+    #[error("time step must be finite and > 0, got {dt:?}")]
     NonPositiveStep {
         /// The rejected step, as f64.
         dt: f64,

@@ -13,7 +13,7 @@ pub enum InsError {
         reason: &'static str,
     },
     /// The loop gains give an unstable loop.
-    #[error("loop gains K1={k1}, K2={k2}, K3={k3} give an unstable loop")]
+    #[error("loop gains K1={k1:?}, K2={k2:?}, K3={k3:?} give an unstable loop")]
     UnstableLoop {
         /// K1.
         k1: f64,
@@ -30,7 +30,7 @@ pub enum InsError {
     },
     /// A trajectory segment does not fit the integration grid.
     #[error(
-        "trajectory segment {index}: duration {duration} s is not a whole number of INS steps of {dt} s"
+        "trajectory segment {index}: duration {duration:?} s is not a whole number of INS steps of {dt:?} s"
     )]
     SegmentOffGrid {
         /// Segment index.

@@ -369,7 +369,7 @@ fn whole_ratio(field: &str, num: f64, den: f64) -> Result<usize, ScenarioError> 
     if !(r.is_finite() && r >= 1.0 && (r - r.round()).abs() <= 1e-9 * r) {
         return Err(invalid(
             field,
-            format!("rates must divide: {num} / {den} = {r} is not a whole number >= 1"),
+            format!("rates must divide: {num:?} / {den:?} = {r:?} is not a whole number >= 1"),
         ));
     }
     Ok(r.round() as usize)
@@ -390,7 +390,7 @@ const MAX_SPEED: f64 = 1e6;
 fn positive(field: &str, v: f64) -> Result<(), ScenarioError> {
     kestrel_core::check::positive(v)
         .map(|_| ())
-        .map_err(|reason| invalid(field, format!("{reason}, got {v}")))
+        .map_err(|reason| invalid(field, format!("{reason}, got {v:?}")))
 }
 
 impl Scenario {
@@ -486,7 +486,7 @@ impl Scenario {
             return Err(invalid(
                 "run.duration",
                 format!(
-                    "must be a whole number of filter intervals (1/{} s)",
+                    "must be a whole number of filter intervals (1/{:?} s)",
                     rt.filter_hz
                 ),
             ));
@@ -727,7 +727,7 @@ impl Scenario {
             if !(o.start.is_finite() && o.end.is_finite() && o.start < o.end) {
                 return Err(invalid(
                     format!("outage[{i}]"),
-                    format!("need finite start < end, got [{}, {})", o.start, o.end),
+                    format!("need finite start < end, got [{:?}, {:?})", o.start, o.end),
                 ));
             }
             outages[k].push([o.start, o.end]);
@@ -776,7 +776,7 @@ impl Scenario {
             if !(c.first >= 0.0 && c.first <= duration) {
                 return Err(invalid(
                     named("first"),
-                    format!("must be in [0, run.duration], got {}", c.first),
+                    format!("must be in [0, run.duration], got {:?}", c.first),
                 ));
             }
         }
@@ -867,7 +867,7 @@ impl Scenario {
                 kestrel_core::check::positive_sigma(noise).map_err(|_| {
                     invalid(
                         format!("{}.noise_sigma", sensor_field(k)),
-                        format!("{id} measures {name}: a filter's update needs a noise sigma > 0 whose square does not underflow, got {noise}"),
+                        format!("{id} measures {name}: a filter's update needs a noise sigma > 0 whose square does not underflow, got {noise:?}"),
                     )
                 })?;
                 measured.push(k);
@@ -927,7 +927,7 @@ impl Scenario {
                             None => (first > 0.0).then(|| {
                                 (
                                     format!("{}.first", sensor_field(k)),
-                                    format!("runs open (no baro error) until its first reading at {first} s"),
+                                    format!("runs open (no baro error) until its first reading at {first:?} s"),
                                 )
                             }),
                         };
@@ -948,7 +948,7 @@ impl Scenario {
                         return Err(invalid(
                             "loop.model",
                             format!(
-                                "the sampled loop model needs a baro sample at every filter epoch: {} reads at {rate} Hz, rates.filter_hz is {} Hz",
+                                "the sampled loop model needs a baro sample at every filter epoch: {} reads at {rate:?} Hz, rates.filter_hz is {:?} Hz",
                                 spec.input, self.rates.filter_hz
                             ),
                         ));
