@@ -154,3 +154,39 @@ fn a_scenario_some_forms_fail_on_is_still_a_lab_case() {
     }
     assert!(failing_at_its_first_flag > 0, "{md}");
 }
+
+/// The scenario's own form does not decide whether the lab can record it: with the
+/// information form chosen and a barometer scale factor of σ = 1e-300 (a variance that
+/// underflows to an exact zero, which that form refuses as a prior), the case is still
+/// recorded, the information form's row is its refusal, and every other form runs.
+#[test]
+fn the_scenarios_form_does_not_stop_the_recording() {
+    use kestrel::lab::{Config, Precision};
+    let mut sc = Scenario::paper();
+    sc.run.form = "srif".into();
+    sc.sensor[0].scale_sigma = Some(1e-300);
+    sc.run.duration = 30.0;
+    sc.run.windows = vec![[0.0, 30.0]];
+    sc.trajectory.truncate(1);
+    let r = sc.resolve().unwrap();
+    let cfg = Config {
+        precisions: vec![Precision::F64],
+        ..Config::default()
+    };
+    let cases = kestrel::vertical::forms::cases(&r, &cfg, |id| id == "paper-conventional")
+        .expect("recorded whatever the scenario's form");
+    let report = &cases[0].points[0].report;
+    for row in &report.rows {
+        let refused = row
+            .failure
+            .as_ref()
+            .is_some_and(|f| f.error.starts_with("prior refused"));
+        assert_eq!(
+            refused,
+            row.form == "srif",
+            "{}: {:?}",
+            row.label(),
+            row.failure
+        );
+    }
+}

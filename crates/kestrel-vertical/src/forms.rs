@@ -17,6 +17,7 @@
 
 use std::sync::Arc;
 
+use kestrel_filter::FormKind;
 use kestrel_lab::problem::{Epoch, Problem, Update};
 use kestrel_lab::report::{CaseReport, Point};
 use kestrel_lab::{Config, compare};
@@ -70,6 +71,11 @@ pub fn cases(
     cfg: &Config,
     wanted: impl Fn(&str) -> bool,
 ) -> Result<Vec<CaseReport>, RunError> {
+    // The recording flight builds a filter it never runs: of the Joseph form, which takes any
+    // positive semi-definite prior (the information form refuses a zero variance).
+    let mut recording = resolved.clone();
+    recording.form = FormKind::Joseph;
+    let resolved = &recording;
     let chosen: Vec<usize> = (0..resolved.variants.len())
         .filter(|&i| {
             let v = &resolved.variants[i];
