@@ -163,17 +163,18 @@ fn an_indefinite_prior_is_refused_alike() {
     assert!(report.rows.iter().all(|r| !r.has_results()));
 }
 
-/// A prior that one form cannot hold is that form's failure, flagged in time by its refusal,
-/// and the score counts it: a zero variance is an exact prior for the covariance forms and
-/// infinite information for the square-root information form, which refuses it.
+/// A state known exactly (a zero prior variance that no noise reaches) is scored like any
+/// other: the information form, which cannot hold infinite information, refuses the prior,
+/// and that is its failure, flagged in time by the refusal; every other form keeps the zero
+/// exactly, is compared along it exactly, and counts as accurate.
 #[test]
-fn a_prior_one_form_refuses_is_scored_as_its_failure() {
+fn a_state_known_exactly_is_scored() {
     let problem = Problem::<2, 1>::lti(
         Vector2::zeros(),
         Matrix2::new(1.0, 0.0, 0.0, 0.0),
         10,
         Matrix2::identity(),
-        Matrix2::identity() * 1e-3,
+        Matrix2::new(1e-3, 0.0, 0.0, 0.0),
         |_, u| {
             u.push(Update {
                 h: nalgebra::Matrix1x2::new(1.0, 0.0),
@@ -195,7 +196,11 @@ fn a_prior_one_form_refuses_is_scored_as_its_failure() {
         "{srif:?}"
     );
     assert_eq!(srif.flagged_in_time(), Some(true));
+    for row in report.rows.iter().filter(|r| r.form != "srif") {
+        assert!(row.accurate(), "{}: {row:?}", row.label());
+    }
     let refused = report.rows.iter().filter(|r| r.failure.is_some()).count();
+    let report_rows = report.rows.len();
     let case = kestrel::lab::CaseReport {
         id: "zero-variance".into(),
         title: String::new(),
@@ -210,6 +215,7 @@ fn a_prior_one_form_refuses_is_scored_as_its_failure() {
     let score = Score::of(&[case]);
     assert!(score.failing >= refused && refused >= 1, "{score:?}");
     assert_eq!(score.flagged_in_time, score.failing, "{score:?}");
+    assert_eq!(score.accurate, report_rows - refused, "{score:?}");
 }
 
 /// The target for the health verdict, on the reduced catalogue CI runs: every failing

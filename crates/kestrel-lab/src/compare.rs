@@ -139,14 +139,30 @@ fn represented<T: Scalar, const N: usize>(f: &AnyFilter<T, N>) -> (SMatrix<Dd, N
 /// `μ_i` of `L^{-1} P L^{-T}` are the ratios `v^T P v / v^T P_ref v` at their extremes, and
 /// `max(μ_max, 1/μ_min)` says how many times too unsure or too confident the filter is in its
 /// worst direction (1 for `P = P_ref`; infinite if `P` is singular where `P_ref` is not).
-/// `None` if `P_ref` is not positive definite.
+///
+/// A state the reference knows exactly (its row and column of `P_ref` exactly zero: a zero
+/// prior variance that no noise reaches) is compared exactly: a `P` that is zero there too
+/// has ratio 1 along it (both are set to the identity there), any other `P` is infinitely too
+/// unsure. `None` if `P_ref` is otherwise not positive definite.
 fn direction_ratio<const N: usize>(
     p: &SMatrix<Dd, N, N>,
     p_ref: &SMatrix<Dd, N, N>,
 ) -> Option<f64> {
-    let l = nalgebra::Cholesky::new(*p_ref)?;
+    let (mut p, mut p_ref) = (*p, *p_ref);
+    for i in 0..N {
+        let exact =
+            |m: &SMatrix<Dd, N, N>| (0..N).all(|j| m[(i, j)] == Dd::ZERO && m[(j, i)] == Dd::ZERO);
+        if exact(&p_ref) {
+            if !exact(&p) {
+                return Some(f64::INFINITY);
+            }
+            p[(i, i)] = Dd::ONE;
+            p_ref[(i, i)] = Dd::ONE;
+        }
+    }
+    let l = nalgebra::Cholesky::new(p_ref)?;
     let l = l.l();
-    let a = l.solve_lower_triangular(p)?;
+    let a = l.solve_lower_triangular(&p)?;
     let b = l.solve_lower_triangular(&a.transpose())?;
     let sym = (b + b.transpose()).map(|v| v.ldexp(-1));
     let mu = kestrel_core::linalg::symmetric_eigenvalues(&sym);
