@@ -14,7 +14,9 @@
 //! the worst directional ratio `max(μ_max, 1/μ_min)`, `μ` the eigenvalues of
 //! `L^{-1} P_k L^{-T}` with `P_k^ref = L L^T` (how many times too unsure or too confident the
 //! filter is in its worst direction, which `e_P` cannot see when that direction's variance is
-//! small; evaluated at the series' epochs), and whether the represented `P_k` is positive
+//! small; evaluated at the series' epochs; a state whose row and column of `P_k^ref` are
+//! exactly zero is compared exactly, ratio 1 if `P_k` is zero there too and infinite
+//! otherwise), and whether the represented `P_k` is positive
 //! semi-definite: a covariance form's stored `P`
 //! by an `L D L^T` factorisation in `Dd` (a pivot below `-4 N ε_Dd ||P||_F` is indefinite), a UD
 //! form's `D >= 0`; the square-root form's `S S^T` always is. (The covariance forms' test is
