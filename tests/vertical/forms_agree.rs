@@ -86,6 +86,29 @@ fn a_declared_feedforward_variant_is_a_lab_case_with_its_state_names() {
     }
 }
 
+/// The lab's `paper-conventional` case (f64) of the paper's scenario as `edit` changes it,
+/// over the first 30 s of trajectory I. The recording flight runs no filter, so whatever the
+/// forms do with the problem, it is recorded.
+fn paper_conventional_case(edit: impl FnOnce(&mut Scenario)) -> kestrel::lab::CaseReport {
+    use kestrel::lab::{Config, Precision};
+    let mut sc = Scenario::paper();
+    edit(&mut sc);
+    sc.run.duration = 30.0;
+    sc.run.windows = vec![[0.0, 30.0]];
+    sc.trajectory.truncate(1);
+    let r = sc.resolve().unwrap();
+    let cfg = Config {
+        precisions: vec![Precision::F64],
+        ..Config::default()
+    };
+    let mut cases = kestrel::vertical::forms::cases(&r, &cfg, |id| id == "paper-conventional")
+        .expect("recorded whatever the forms do");
+    assert_eq!(cases.len(), 1);
+    let case = cases.remove(0);
+    assert_eq!(case.points[0].report.epochs, 301);
+    case
+}
+
 /// A scenario on which some forms fail is still a lab case: the recording flight runs no
 /// filter (a feedforward variant's inputs do not depend on one), so the lab reports each
 /// form's verdict instead of stopping at the first form that fails.
@@ -99,22 +122,8 @@ fn a_declared_feedforward_variant_is_a_lab_case_with_its_state_names() {
 /// far beyond the posterior σ.
 #[test]
 fn a_scenario_some_forms_fail_on_is_still_a_lab_case() {
-    use kestrel::lab::{Config, Precision};
-    let mut sc = Scenario::paper();
-    sc.initial.height_sigma = 1e30;
-    sc.run.duration = 30.0;
-    sc.run.windows = vec![[0.0, 30.0]];
-    sc.trajectory.truncate(1);
-    let r = sc.resolve().unwrap();
-    let cfg = Config {
-        precisions: vec![Precision::F64],
-        ..Config::default()
-    };
-    let cases = kestrel::vertical::forms::cases(&r, &cfg, |id| id == "paper-conventional")
-        .expect("the recording runs no filter, so no form's failure stops it");
-    assert_eq!(cases.len(), 1);
-    let report = &cases[0].points[0].report;
-    assert_eq!(report.epochs, 301);
+    let case = paper_conventional_case(|sc| sc.initial.height_sigma = 1e30);
+    let report = &case.points[0].report;
     for row in &report.rows {
         let covariance = row.form == "conventional" || row.form == "joseph";
         if covariance {
@@ -135,7 +144,7 @@ fn a_scenario_some_forms_fail_on_is_still_a_lab_case() {
         );
     }
     // Astronomical figures are shown in exponent notation, not as fifty digits.
-    let md = cases[0].markdown();
+    let md = case.markdown();
     assert!(!md.contains("0000000000"), "{md}");
     // A configuration whose verdict turned failing is shown failing, also when it turned
     // degraded earlier within the same epoch (the square-root form here: degraded after the
@@ -161,21 +170,11 @@ fn a_scenario_some_forms_fail_on_is_still_a_lab_case() {
 /// recorded, the information form's row is its refusal, and every other form runs.
 #[test]
 fn the_scenarios_form_does_not_stop_the_recording() {
-    use kestrel::lab::{Config, Precision};
-    let mut sc = Scenario::paper();
-    sc.run.form = "srif".into();
-    sc.sensor[0].scale_sigma = Some(1e-300);
-    sc.run.duration = 30.0;
-    sc.run.windows = vec![[0.0, 30.0]];
-    sc.trajectory.truncate(1);
-    let r = sc.resolve().unwrap();
-    let cfg = Config {
-        precisions: vec![Precision::F64],
-        ..Config::default()
-    };
-    let cases = kestrel::vertical::forms::cases(&r, &cfg, |id| id == "paper-conventional")
-        .expect("recorded whatever the scenario's form");
-    let report = &cases[0].points[0].report;
+    let case = paper_conventional_case(|sc| {
+        sc.run.form = "srif".into();
+        sc.sensor[0].scale_sigma = Some(1e-300);
+    });
+    let report = &case.points[0].report;
     for row in &report.rows {
         let refused = row
             .failure
