@@ -284,7 +284,12 @@ fn figures(dir: &Path, r: &CaseReport) -> Result<(), kestrel_sim::output::Output
                 .map(|row| {
                     let xs = row.series.iter().map(|&(k, _)| k as f64).collect();
                     let ys = row.series.iter().map(|&(_, e)| floor(e)).collect();
-                    (format!("{}/{}", row.form, row.mode), xs, ys)
+                    // A configuration refused early has (almost) no line: its legend says so.
+                    let label = match &row.failure {
+                        Some(f) => format!("{}/{} (refused @ {})", row.form, row.mode, f.epoch),
+                        None => format!("{}/{}", row.form, row.mode),
+                    };
+                    (label, xs, ys)
                 })
                 .collect();
             let refs = as_refs(&series);
