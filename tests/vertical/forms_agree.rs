@@ -113,13 +113,13 @@ fn paper_conventional_case(edit: impl FnOnce(&mut Scenario)) -> kestrel::lab::Ca
 /// filter (a feedforward variant's inputs do not depend on one), so the lab reports each
 /// form's verdict instead of stopping at the first form that fails.
 ///
-/// The case: a height prior of σ = 1e30 m. The first barometer update must bring a 1e60 m²
-/// variance down to a few m² (σ_baro = 3 m); a covariance form forms that by subtraction with
-/// a rounding of about ε·1e60 ≈ 2e44 m², so the conventional and Joseph forms must refuse
-/// (an indefinite innovation covariance), while the factored forms carry the prior's square
-/// root (1e30) and complete. Every configuration must either refuse or be flagged by its
-/// health verdict: with a 1e30 m residual, f64's rounding of the state alone (ε·1e30 m) is
-/// far beyond the posterior σ.
+/// The case: a height prior of σ = 1e30 m. The epoch-0 updates (barometer, GPS with σ = 15 m)
+/// must bring a 1e60 m² variance down to a few hundred m²; a covariance form forms that by
+/// subtraction with a rounding of about ε·1e60 ≈ 2e44 m², so the conventional and Joseph
+/// forms must refuse, while the UD and square-root forms carry the prior's square root
+/// (1e30) and complete. Every configuration must either refuse or be flagged by its health
+/// verdict: with a 1e30 m residual, f64's rounding of the state alone (ε·1e30 m) is far
+/// beyond the posterior σ.
 #[test]
 fn a_scenario_some_forms_fail_on_is_still_a_lab_case() {
     let case = paper_conventional_case(|sc| sc.initial.height_sigma = 1e30);
